@@ -10,7 +10,7 @@
 //!   hand), finger silhouettes between clefts (cropped, down-sampled, in 3D), random surface samples.
 //! - [`read_camera_json`], [`read_depth_png`]: the sequence format's camera and depth frames.
 //! - [`label_fingertips`]: thumb..little by contour order when all five are visible.
-//! - to come: the forearm cut at the wrist, the accuracy targets measured on synthetic sequences.
+//! - to come: the accuracy targets measured on synthetic sequences (mlfm-tracker's generator).
 //!
 //! ```
 //! use mlfm_features::{ContourTracer, SegmentParams, Segmenter};
@@ -26,10 +26,11 @@
 //! }
 //! let mut segmenter = Segmenter::new(SegmentParams::default());
 //! let seg = segmenter.segment(&depth, &camera)?;
-//! assert_eq!(seg.area, 80);
+//! // the 3×3 majority filter that cleans sensor speckle rounds off the four corners
+//! assert_eq!(seg.area, 80 - 4);
 //! let mask = seg.mask.to_vec();
 //! let contour = ContourTracer::default().trace(&mask, 40, 30).to_vec();
-//! assert_eq!(contour.len(), 2 * (10 + 8) - 4);
+//! assert_eq!(contour.len(), 2 * (10 + 8) - 4 - 4);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 

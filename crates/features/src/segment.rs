@@ -28,6 +28,10 @@ pub struct SegmentParams {
     pub refit_every: usize,
     /// A plane needs this fraction of the sampled pixels as inliers to count.
     pub min_plane_fraction: f64,
+    /// Clean the thresholded mask with a 3×3 majority filter: removes the spurs that flying pixels
+    /// and speckle leave on the outline and fills the notches of dropouts at depth edges, which would
+    /// otherwise make false k-curvature peaks.
+    pub majority_filter: bool,
     /// Cut a forearm that enters from the image border at the wrist.
     pub cut_forearm: bool,
     /// The wrist line lies this many palm radii from the palm's centre toward the border.
@@ -47,6 +51,7 @@ impl Default for SegmentParams {
             ransac_samples: 1500,
             refit_every: 30,
             min_plane_fraction: 0.2,
+            majority_filter: true,
             cut_forearm: true,
             wrist_of_palm_radius: 1.1,
             seed: 0x6d6c_666d,
@@ -162,6 +167,9 @@ impl Segmenter {
                 let above = offset.is_none_or(|off| d as f64 * (a * u as f64 + row_term) - off > margin);
                 *m = u8::from(in_range && above);
             }
+        }
+        if self.params.majority_filter {
+            majority_3x3(&mut self.mask, &mut self.labels, w, h);
         }
         let (mut area, mut first) = self.keep_largest_component(w, h);
         if self.params.cut_forearm && area > 0 && self.cut_forearm(w, h) {
@@ -399,3 +407,36 @@ impl Segmenter {
 
 /// The 8 neighbours, clockwise in image coordinates (y down) starting east.
 pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
+
+/// 3×3 majority filter of a 0/1 mask in place (`scratch` is reused): a pixel is set when at least 5 of
+/// the 9 around it are. Column sums of three rows slide down the image; each row reads them 3 wide.
+fn majority_3x3(mask: &mut [u8], scratch: &mut Vec<u32>, w: usize, h: usize) {
+    if w < 3 || h < 3 {
+        return;
+    }
+    // scratch holds 3 rows of the original mask (a ring: the filter writes in place) and column sums
+    scratch.clear();
+    scratch.resize(4 * w, 0);
+    let (ring, sums) = scratch.split_at_mut(3 * w);
+    for x in 0..w {
+        ring[x] = 0;
+        ring[w + x] = mask[x] as u32;
+    }
+    for y in 0..h {
+        // row r lives in ring slot (r + 1) % 3: rows y − 1 and y are there, row y + 1 (zeros past the
+        // end) comes in now, read before this pass overwrites it
+        let next = (y + 2) % 3;
+        for x in 0..w {
+            ring[next * w + x] = if y + 1 < h { mask[(y + 1) * w + x] as u32 } else { 0 };
+        }
+        for x in 0..w {
+            sums[x] = ring[x] + ring[w + x] + ring[2 * w + x];
+        }
+        let row = &mut mask[y * w..(y + 1) * w];
+        for x in 0..w {
+            let left = if x > 0 { sums[x - 1] } else { 0 };
+            let right = if x + 1 < w { sums[x + 1] } else { 0 };
+            row[x] = u8::from(left + sums[x] + right >= 5);
+        }
+    }
+}

@@ -148,7 +148,11 @@ fn degenerate_frames_are_handled() {
     }
     let mut one = vec![0u16; 32 * 24];
     one[5] = 400;
+    // one pixel is speckle to the majority filter, and a component of its own without it
     let s = seg.segment(&one, &camera).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.area, 0);
+    let mut raw = Segmenter::new(SegmentParams { majority_filter: false, ..SegmentParams::default() });
+    let s = raw.segment(&one, &camera).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.area, 1);
     assert_eq!(ContourTracer::default().trace(s.mask, 32, 24), &[(5, 0)]);
     assert_eq!(

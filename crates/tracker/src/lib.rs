@@ -1,14 +1,25 @@
-//! The MLFM tracker (Du & Charbon, HSI 2008, §IV–V) and the `mlfm` command line. In progress: the
-//! polygon level exists; the skeletal and ellipsoid levels, tracking, recovery and the keyboard follow
-//! (issues 7 and 8).
+//! The MLFM tracker (Du & Charbon, HSI 2008, §IV–V), the virtual keyboard, the sequence format and the
+//! `mlfm` command line.
 //!
 //! - [`fit_polygon_level`]: the skinned surface fitted to 3D samples by SCG, nearest-vertex pairs drawn
 //!   again every iteration, Huber loss, joint limits as bounds.
-//! - to come: fingertips vs the skeleton's end-effectors, finger silhouettes vs the visible ellipsoid
-//!   outlines, bottom-up composition, temporal tracking with motion prediction, automatic start,
-//!   failure detection and recovery, key events and text; the `mlfm` subcommands `track`, `eval`,
-//!   `range`, `features` (only `demo` exists so far, and it runs what exists).
+//! - [`Tracker`]: the multi-level tracker — skeletal, ellipsoid and polygon levels bottom-up per frame,
+//!   temporal prediction, automatic start, failure detection and recovery.
+//! - [`keyboard`]: the ANSI QWERTY layout on a plane, key-press detection from fingertip trajectories,
+//!   typed text and its character error rate.
+//! - [`sequence`]: reading and writing the depth-sequence format.
+//! - [`pipeline`]: whole-sequence tracking (`mlfm track`) and evaluation (`mlfm eval`).
+//! - [`plot`]: minimal PNG line plots.
+//! - [`synth`]: the synthetic typing-sequence generator (a perturbed hand, a forearm, sensor noise).
 
+pub mod keyboard;
+pub mod pipeline;
+pub mod plot;
 mod polygon;
+pub mod sequence;
+pub mod synth;
+mod track;
 
+pub use keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, finger_for_key};
 pub use polygon::{PolygonFit, PolygonParams, fit_polygon_level};
+pub use track::{FrameFit, FrameStatus, Tracker, TrackerParams};

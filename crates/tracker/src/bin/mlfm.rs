@@ -5,11 +5,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use glam::DVec3;
 use mlfm_features::{FeatureExtractor, FeatureParams, Features, read_camera_json, read_depth_png};
-use mlfm_kinematics::{Bone, Dof, Finger, HandPose, HandShape, JointLimits, Side};
-use mlfm_models::{HandModel, PinholeCamera, Plane, Scene, render};
-use mlfm_tracker::{PolygonParams, fit_polygon_level};
+use mlfm_kinematics::{Finger, HandShape, Side};
+use mlfm_models::{HandModel, PinholeCamera};
+use mlfm_tracker::pipeline::{TrackOptions, evaluate, track_sequence};
 
 #[derive(Parser)]
 #[command(name = "mlfm", version, about = "Multi-level feature matching hand tracker for a virtual keyboard")]
@@ -20,11 +19,35 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the pipeline on a built-in synthetic frame (for now: the parts that exist).
+    /// Run the whole pipeline on a built-in synthetic typing sequence (no files needed).
     Demo {
         /// Where to write the demo's pictures.
         #[arg(long, default_value = "mlfm-demo")]
         out: PathBuf,
+    },
+    /// Track a depth sequence (shared sequence format) and detect key presses.
+    Track {
+        /// The sequence folder (camera.json, depth/, optional keyboard.json).
+        seq: PathBuf,
+        /// Output folder: tracks.jsonl, events.jsonl, text.txt, overlays.
+        #[arg(long)]
+        out: PathBuf,
+        /// Which hand.
+        #[arg(long, default_value = "right")]
+        hand: String,
+        /// Hand length in mm (wrist crease to middle fingertip); default 189.
+        #[arg(long)]
+        hand_length: Option<f64>,
+        /// Write an overlay PNG every N frames (0: none).
+        #[arg(long, default_value_t = 0)]
+        overlay: usize,
+    },
+    /// Evaluate a tracking output folder against the sequence's ground truth.
+    Eval {
+        /// The sequence folder (groundtruth.jsonl, events.jsonl).
+        seq: PathBuf,
+        /// The output folder of `mlfm track`.
+        dir: PathBuf,
     },
     /// Extract the features of one depth frame (16-bit PNG, mm) and draw or print them.
     Features {
@@ -57,142 +80,88 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out } => demo(&out),
         Command::Features { depth, camera, out, json } => features(&depth, &camera, out.as_deref(), json),
+        Command::Track { seq, out, hand, hand_length, overlay } => track(&seq, &out, &hand, hand_length, overlay),
+        Command::Eval { seq, dir } => eval(&seq, &dir),
     }
 }
 
-/// A typing pose: palm toward the desk under a camera looking down, fingers curled.
-fn typing_pose() -> HandPose {
-    let mut p = HandPose::default();
-    p.set_translation(DVec3::new(0.0, 70.0, 470.0));
-    p.set_rotation_vector(DVec3::new(0.2, 0.0, -std::f64::consts::FRAC_PI_2));
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        p.0[f.first_dof() + 2] = 0.4;
-        p.0[f.first_dof() + 3] = 0.6;
-        p.0[f.first_dof() + 4] = 0.3;
-    }
-    p[Dof::IndexMcpFlexion] = 0.7;
-    p[Dof::ThumbMcpFlexion] = 0.3;
-    p
-}
-
-/// A deterministic generator (splitmix64) for the demo's samples and noise.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.next().max(1e-300), self.next());
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
-
-fn fingertip_error(model: &HandModel, pose: &HandPose, truth: &[DVec3; 5]) -> f64 {
-    let frames = model.kinematics.forward(pose);
-    Finger::ALL.iter().map(|f| frames.fingertip(*f).distance(truth[f.index()])).sum::<f64>() / 5.0
-}
-
-/// The demo runs what exists and says what does not yet.
+/// `mlfm demo`: a short synthetic typing sequence made in memory, through the tracker and the key
+/// detector, with honest figures against the generator's truth.
 fn demo(out: &Path) -> Result<()> {
-    println!("mlfm demo: one synthetic frame through what exists: rendered depth -> segmentation (desk plane");
-    println!("removed) -> contour and k-curvature -> SCG polygon-level fit. Not yet: colour stripes -> depth");
-    println!("(mlfm-ranging), matching fingertips and silhouettes (the skeletal and ellipsoid levels), tracking");
-    println!("over a sequence, key events.");
-
-    // the generating hand differs from the tracker's model: larger, other proportions
-    let mut shape = HandShape::from_dimensions(Side::Right, 189.0 * 1.04, 84.0 * 1.03)?;
-    for (finger, bone, factor) in
-        [(Finger::Index, Bone::Proximal, 0.95), (Finger::Ring, Bone::Middle, 1.06), (Finger::Thumb, Bone::Distal, 0.93)]
-    {
-        let length = shape.bone_length(finger, bone).unwrap_or(20.0);
-        shape.set_bone_length(finger, bone, length * factor)?;
-    }
-    let t = Instant::now();
-    let generator = HandModel::new(&shape)?;
+    use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, typed_text};
+    use mlfm_tracker::synth::{Synth, SynthParams};
+    use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
+    println!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
+    println!("\"hi\" over a desk; depth through a sensor noise model (not yet through colour stripes: the");
+    println!("mlfm-ranging decoder is not built). Per frame: features -> skeletal, ellipsoid, polygon levels ->");
+    println!("key detection. The tracker sees only the depth, the intrinsics and the keyboard placement.");
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    let params = SynthParams { text: "hi".into(), seed: 7, ..SynthParams::default() };
+    let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
     let model = HandModel::new(&HandShape::default())?;
-    let ms_models = t.elapsed().as_secs_f64() * 1e3;
-
-    let camera = PinholeCamera::vga();
-    let truth = typing_pose();
-    let truth_frames = generator.kinematics.forward(&truth);
-    let tips = truth_frames.fingertips;
-    let skinned = generator.skin.skin(&truth_frames);
-    let desk = Plane::through(tips[Finger::Index.index()] + DVec3::Z * 1.0, DVec3::new(0.0, -0.3, 1.0));
-    let t = Instant::now();
-    let depth = render(&Scene::default().with_skin(&generator.skin, &skinned)?.with_plane(desk), &camera, false);
-    let ms_render = t.elapsed().as_secs_f64() * 1e3;
-
-    // the sensor's view: u16 millimetres with 1 mm noise, then the features' segmentation
-    let mut rng = Rng(2008);
-    let frame: Vec<u16> = depth
-        .depth
-        .iter()
-        .map(|z| if *z > 0.0 { (*z as f64 + rng.normal()).round().clamp(0.0, 65535.0) as u16 } else { 0 })
-        .collect();
-    let t = Instant::now();
-    let features = FeatureExtractor::new(FeatureParams::default()).extract(&frame, &camera)?;
-    let ms_features = t.elapsed().as_secs_f64() * 1e3;
-    anyhow::ensure!(!features.samples.is_empty(), "segmentation found no hand in the rendered frame");
-    let true_hand = depth.labels.iter().filter(|l| (1..=20).contains(*l)).count();
-    let samples = &features.samples;
-
-    // start off the truth: shifted, turned, fingers less bent
-    let mut start = truth;
-    start.set_translation(truth.translation() + DVec3::new(8.0, -6.0, 10.0));
-    start.set_rotation_vector(truth.rotation_vector() + DVec3::new(0.06, -0.05, 0.04));
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        start.0[f.first_dof() + 3] -= 0.2;
+    let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
+    let mut detector = KeyDetector::new(synth.keyboard, DetectorParams::default());
+    let mut clean = mlfm_models::DepthImage::default();
+    let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut presses = Vec::new();
+    let show = synth.len() / 2;
+    for i in 0..synth.len() {
+        let depth = synth.render_frame(i, &mut clean);
+        let fit = tracker.track(&depth)?;
+        ms.push(fit.ms[4].1);
+        let usable = !matches!(fit.status, FrameStatus::Lost | FrameStatus::NoHand);
+        presses.extend(detector.push(i, fit.fingertips.as_ref().filter(|_| usable)));
+        if let (Some(tips), true) = (fit.fingertips, usable) {
+            let truth = synth.frames(i).fingertips;
+            tip_errors.extend((0..5).map(|f| tips[f].distance(truth[f])));
+        }
+        if let Some(e) = fit.error_mm.filter(|_| usable) {
+            e3d.push(e);
+        }
+        if i == show {
+            let png = out.join("depth.png");
+            mlfm_tracker::sequence::write_depth_png(&png, &depth, synth.camera.width, synth.camera.height)?;
+            let overlay = mlfm_tracker::pipeline::draw_overlay(&depth, &synth.camera, tracker.model(), &fit);
+            let path = out.join("overlay.png");
+            overlay.save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
+        }
+        eprint!("\rframe {}/{}", i + 1, synth.len());
     }
-    let limits = JointLimits::default();
-    let t = Instant::now();
-    let fit = fit_polygon_level(&model, &limits, samples, &start, &PolygonParams::default())?;
-    let ms_fit = t.elapsed().as_secs_f64() * 1e3;
-
-    let before = fingertip_error(&model, &start, &tips);
-    let after = fingertip_error(&model, &fit.pose, &tips);
-    let floor = fingertip_error(&model, &truth, &tips);
-    println!("hand models built in {ms_models:.0} ms ({} skin vertices)", model.skin.rest.vertices.len());
-    println!("rendered 640x480 depth in {ms_render:.1} ms ({true_hand} hand pixels)");
+    eprintln!();
+    ms.sort_by(|a, b| a.total_cmp(b));
+    let median_ms = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let typed = typed_text(&presses);
+    let truth: String = synth.events.iter().map(|e| e.key).collect();
+    let tp = presses
+        .iter()
+        .filter(|p| synth.events.iter().any(|e| e.key == p.key && e.frame.abs_diff(p.frame) <= 3))
+        .count();
+    let precision = if presses.is_empty() { 0.0 } else { tp as f64 / presses.len() as f64 };
+    let recall = tp as f64 / synth.events.len().max(1) as f64;
+    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    let cer = character_error_rate(&typed, &truth);
+    println!("typed {typed:?}, truth {truth:?}");
     println!(
-        "features in {ms_features:.2} ms: {} hand pixels above the desk plane (normal {:.3}), contour of {} px, \
-         k = {}, {} fingertips, {} clefts, {} samples",
-        features.mask_area,
-        features.plane.map_or(DVec3::ZERO, |p| p.normal),
-        features.contour.len(),
-        features.k,
-        features.fingertips.len(),
-        features.clefts.len(),
-        samples.len()
+        "{} frames: mean fingertip error {:.1} mm, mean data-to-model distance {:.2} mm, key F1 {f1:.2}, CER {cer:.2}, \
+         median {median_ms:.1} ms per frame",
+        synth.len(),
+        mean(&tip_errors),
+        mean(&e3d)
     );
     println!(
-        "polygon level: {} SCG iterations in {ms_fit:.1} ms ({:?}); mean sample-to-skin distance {:.2} mm",
-        fit.report.iterations, fit.report.termination, fit.mean_distance_mm
+        "(the tracker is far from its targets: fingertips are off mainly along the viewing direction; see docs/TRACKER.md)"
     );
-    println!("mean fingertip error: start {before:.1} mm -> fitted {after:.1} mm");
-    println!("  (the model at the true pose is {floor:.1} mm off: the generating hand is another hand. The polygon");
-    println!("  level alone can slide along the fingers; the skeletal and ellipsoid levels that should precede it");
-    println!("  are not built yet.)");
-
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create the output folder {}", out.display()))?;
-    let png = out.join("depth.png");
-    let image =
-        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(camera.width as u32, camera.height as u32, |x, y| {
-            image::Luma([depth.depth[y as usize * camera.width + x as usize].round().clamp(0.0, 65535.0) as u16])
-        });
-    image.save(&png).with_context(|| format!("cannot write {}", png.display()))?;
-    println!("wrote {} (16-bit depth, mm)", png.display());
-    // the features over the depth (a first Fig. 8)
-    let overlay = draw_features(&frame, &camera, &features);
-    let features_png = out.join("features.png");
-    overlay.save(&features_png).with_context(|| format!("cannot write {}", features_png.display()))?;
-    println!("wrote {} (contour, fingertips, clefts, silhouettes)", features_png.display());
+    println!("wrote {} and {}", out.join("depth.png").display(), out.join("overlay.png").display());
+    let num = |x: f64| if x.is_finite() { format!("{x:.3}") } else { "null".into() };
     println!(
-        "{{\"frames\": 1, \"fingertip_mean_mm\": {after:.3}, \"e3d_mm\": {:.3}, \"key_f1\": null, \"cer\": null, \"ms_per_frame\": {ms_fit:.3}}}",
-        fit.mean_distance_mm
+        "{{\"frames\": {}, \"fingertip_mean_mm\": {}, \"e3d_mm\": {}, \"key_f1\": {}, \"cer\": {}, \"ms_per_frame\": {}}}",
+        synth.len(),
+        num(mean(&tip_errors)),
+        num(mean(&e3d)),
+        num(f1),
+        num(cer),
+        num(median_ms)
     );
     Ok(())
 }
@@ -270,5 +239,68 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
             ms
         );
     }
+    Ok(())
+}
+
+/// `mlfm track`.
+fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: usize) -> Result<()> {
+    use std::io::IsTerminal;
+    let side = match hand {
+        "right" => Side::Right,
+        "left" => Side::Left,
+        other => anyhow::bail!("--hand must be right or left, got {other:?}"),
+    };
+    if let Some(l) = hand_length {
+        anyhow::ensure!(l.is_finite() && (100.0..=300.0).contains(&l), "--hand-length must be 100..300 mm, got {l}");
+    }
+    let options = TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, ..TrackOptions::default() };
+    let terminal = std::io::stderr().is_terminal();
+    let summary = track_sequence(seq, out, &options, |i, n, fps| {
+        if terminal {
+            let filled = i * 30 / n.max(1);
+            eprint!("\r[{}{}] {i}/{n} frames, {fps:.1} fps ", "#".repeat(filled), " ".repeat(30 - filled));
+        }
+    })?;
+    if terminal {
+        eprintln!();
+    }
+    for (n, why) in &summary.skipped {
+        eprintln!("mlfm: skipped frame {n}: {why}");
+    }
+    let stages: Vec<String> = summary.stage_median_ms.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
+    println!(
+        "{}: {} frames in {:.1} s ({:.1} fps), {} skipped, {} without a hand or lost, {} re-initialisations; \
+         mean data-to-model error {:.2} mm; median ms per frame: {}{}",
+        seq.display(),
+        summary.frames,
+        summary.seconds,
+        summary.frames as f64 / summary.seconds.max(1e-9),
+        summary.skipped.len(),
+        summary.lost,
+        summary.recoveries,
+        summary.mean_error_mm,
+        stages.join(", "),
+        if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
+    );
+    println!("typed: {:?}", summary.text);
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
+/// `mlfm eval`.
+fn eval(seq: &Path, dir: &Path) -> Result<()> {
+    let e = evaluate(seq, dir)?;
+    println!("frames {} (tracked {})", e.frames, e.tracked);
+    for f in Finger::ALL {
+        let s = e.per_finger[f.index()];
+        println!("  {:<7} fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", f.name(), s[0], s[1], s[2]);
+    }
+    println!("  all     fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", e.all[0], e.all[1], e.all[2]);
+    println!(
+        "E3D {:.2} mm; keys {} of {} detected right, {} true; typed {:?}, truth {:?}",
+        e.e3d_mm, e.keys.0, e.keys.1, e.keys.2, e.texts.0, e.texts.1
+    );
+    println!("wrote {}", dir.join("success.png").display());
+    println!("{}", e.to_json());
     Ok(())
 }

@@ -1,0 +1,333 @@
+//! The virtual keyboard (§V, Fig. 10): an ANSI QWERTY layout lying on the typing surface
+//! (`keyboard.json` of shared/docs/sequence-format.md) and key presses detected from tracked fingertip
+//! trajectories.
+//!
+//! Detection ([`KeyDetector`]), per finger, on the fingertip's height over the keyboard's plane:
+//! - contact when the height falls below `touch_mm` after the finger was *armed* (above `release_mm`
+//!   since its last press — hysteresis, so one press is one event and noise near the surface does not
+//!   bounce);
+//! - the finger must have come down: its height fell by at least `min_descent_mm` over the last
+//!   `descent_frames` frames. A neighbour dragged along in sympathy, or a hand resting on the desk,
+//!   does not descend that far;
+//! - when several fingers touch in the same frame, only the one that descended most is taken, unless
+//!   another descended nearly as much (`simultaneous_ratio`);
+//! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
+//! - the key is the cell under the fingertip projected onto the plane; the event is the contact frame.
+
+use glam::DVec3;
+use mlfm_kinematics::Finger;
+
+/// One key's centre in pitch units (along the row from Q, across rows toward the typist) and width.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyCell {
+    /// The key's character (`' '` for space).
+    pub key: char,
+    /// Centre along the row (pitch units from Q).
+    pub u: f64,
+    /// Centre across rows (pitch units from Q's row, toward the typist).
+    pub v: f64,
+    /// Width in pitch units (1, or 6.25 for space).
+    pub width: f64,
+}
+
+const ROWS: [(&str, f64, f64); 4] =
+    [("1234567890", -0.5, -1.0), ("qwertyuiop", 0.0, 0.0), ("asdfghjkl;", 0.25, 1.0), ("zxcvbnm,./", 0.75, 2.0)];
+
+/// Every key of the ANSI QWERTY layout of the sequence format.
+pub fn key_cells() -> Vec<KeyCell> {
+    let mut keys: Vec<KeyCell> = ROWS
+        .iter()
+        .flat_map(|(chars, u0, v)| {
+            chars.chars().enumerate().map(move |(i, key)| KeyCell { key, u: u0 + i as f64, v: *v, width: 1.0 })
+        })
+        .collect();
+    keys.push(KeyCell { key: ' ', u: 4.875, v: 3.0, width: 6.25 });
+    keys
+}
+
+/// A keyboard lying on a plane (`keyboard.json`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Keyboard {
+    /// Key pitch (mm).
+    pub pitch_mm: f64,
+    /// Centre of key Q on the typing surface (camera frame, mm).
+    pub origin: DVec3,
+    /// Unit vector along a row, Q toward W.
+    pub row_dir: DVec3,
+    /// Unit vector across rows, Q's row toward A's (toward the typist).
+    pub col_dir: DVec3,
+}
+
+impl Keyboard {
+    /// A keyboard from its placement; `row_dir` and `col_dir` are normalised and must be orthogonal.
+    pub fn new(pitch_mm: f64, origin: DVec3, row_dir: DVec3, col_dir: DVec3) -> Result<Keyboard, String> {
+        let finite = origin.is_finite() && row_dir.is_finite() && col_dir.is_finite();
+        if !(pitch_mm.is_finite() && pitch_mm > 1.0 && pitch_mm < 100.0) {
+            return Err(format!("\"pitch_mm\" must be between 1 and 100 mm, got {pitch_mm}"));
+        }
+        if !finite || row_dir.length() < 1e-9 || col_dir.length() < 1e-9 {
+            return Err("\"origin_mm\", \"row_dir\", \"col_dir\" must be finite, the directions non-zero".into());
+        }
+        let (row_dir, col_dir) = (row_dir.normalize(), col_dir.normalize());
+        if row_dir.dot(col_dir).abs() > 0.02 {
+            return Err(format!(
+                "\"row_dir\" and \"col_dir\" must be orthogonal (their angle is {:.1}°)",
+                row_dir.dot(col_dir).acos().to_degrees()
+            ));
+        }
+        Ok(Keyboard { pitch_mm, origin, row_dir, col_dir })
+    }
+
+    /// The surface normal pointing toward the camera (negative z).
+    pub fn normal(&self) -> DVec3 {
+        let n = self.col_dir.cross(self.row_dir).normalize();
+        if n.z > 0.0 { -n } else { n }
+    }
+
+    /// Height of a point over the typing surface (mm, positive toward the camera).
+    pub fn height(&self, p: DVec3) -> f64 {
+        (p - self.origin).dot(self.normal())
+    }
+
+    /// Camera-frame centre of a key, `None` for a character not on the layout.
+    pub fn key_center(&self, key: char) -> Option<DVec3> {
+        let key = key.to_ascii_lowercase();
+        key_cells()
+            .into_iter()
+            .find(|c| c.key == key)
+            .map(|c| self.origin + (self.row_dir * c.u + self.col_dir * c.v) * self.pitch_mm)
+    }
+
+    /// The key whose cell lies under `p` (projected onto the plane), if any.
+    pub fn key_at(&self, p: DVec3) -> Option<char> {
+        let d = p - self.origin;
+        let (u, v) = (d.dot(self.row_dir) / self.pitch_mm, d.dot(self.col_dir) / self.pitch_mm);
+        key_cells().into_iter().find(|c| (u - c.u).abs() <= 0.5 * c.width && (v - c.v).abs() <= 0.5).map(|c| c.key)
+    }
+
+    /// Parses the text of a `keyboard.json`; the error says what is wrong.
+    pub fn parse_json(text: &str) -> Result<Keyboard, String> {
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
+        match v.get("layout").and_then(|l| l.as_str()) {
+            Some("ansi-qwerty") => {}
+            Some(other) => return Err(format!("unknown \"layout\" {other:?} (only \"ansi-qwerty\")")),
+            None => return Err("missing field \"layout\"".into()),
+        }
+        let pitch = v.get("pitch_mm").and_then(|p| p.as_f64()).ok_or("missing or non-numeric \"pitch_mm\"")?;
+        let vec3 = |key: &str| -> Result<DVec3, String> {
+            let a = v.get(key).and_then(|a| a.as_array()).ok_or_else(|| format!("missing field \"{key}\""))?;
+            let xs: Vec<f64> = a.iter().filter_map(|x| x.as_f64()).collect();
+            if xs.len() != 3 || a.len() != 3 {
+                return Err(format!("\"{key}\" must be an array of 3 numbers"));
+            }
+            Ok(DVec3::new(xs[0], xs[1], xs[2]))
+        };
+        Keyboard::new(pitch, vec3("origin_mm")?, vec3("row_dir")?, vec3("col_dir")?)
+    }
+
+    /// The `keyboard.json` text.
+    pub fn to_json(&self) -> String {
+        serde_json::json!({
+            "layout": "ansi-qwerty",
+            "pitch_mm": self.pitch_mm,
+            "origin_mm": self.origin.to_array(),
+            "row_dir": self.row_dir.to_array(),
+            "col_dir": self.col_dir.to_array(),
+        })
+        .to_string()
+    }
+}
+
+/// Settings of [`KeyDetector`] (see the module documentation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DetectorParams {
+    /// Contact below this height (mm).
+    pub touch_mm: f64,
+    /// Re-armed above this height (mm).
+    pub release_mm: f64,
+    /// Least descent into a contact (mm) ...
+    pub min_descent_mm: f64,
+    /// ... over this many frames.
+    pub descent_frames: usize,
+    /// Simultaneous contacts are kept when they descended at least this fraction of the deepest one.
+    pub simultaneous_ratio: f64,
+    /// Least frames between two presses of one finger.
+    pub min_interval_frames: usize,
+}
+
+impl Default for DetectorParams {
+    fn default() -> Self {
+        DetectorParams {
+            touch_mm: 3.5,
+            release_mm: 7.0,
+            min_descent_mm: 6.0,
+            descent_frames: 6,
+            simultaneous_ratio: 0.8,
+            min_interval_frames: 3,
+        }
+    }
+}
+
+/// One detected key press.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyPress {
+    /// Frame of the contact.
+    pub frame: usize,
+    /// The key.
+    pub key: char,
+    /// The finger.
+    pub finger: Finger,
+}
+
+/// Key-press detection over a stream of fingertip positions.
+#[derive(Debug, Clone)]
+pub struct KeyDetector {
+    keyboard: Keyboard,
+    params: DetectorParams,
+    history: [Vec<f64>; 5],
+    armed: [bool; 5],
+    last_press: [Option<usize>; 5],
+}
+
+impl KeyDetector {
+    /// A detector for this keyboard.
+    pub fn new(keyboard: Keyboard, params: DetectorParams) -> KeyDetector {
+        KeyDetector { keyboard, params, history: Default::default(), armed: [false; 5], last_press: [None; 5] }
+    }
+
+    /// The keyboard.
+    pub fn keyboard(&self) -> &Keyboard {
+        &self.keyboard
+    }
+
+    /// Feeds frame `frame`'s fingertips (thumb..little; `None` when the hand is lost) and returns the
+    /// presses that start in it.
+    pub fn push(&mut self, frame: usize, fingertips: Option<&[DVec3; 5]>) -> Vec<KeyPress> {
+        let Some(tips) = fingertips.filter(|t| t.iter().all(|p| p.is_finite())) else {
+            // lost: forget the trajectories, nothing can be said about contacts
+            for h in &mut self.history {
+                h.clear();
+            }
+            self.armed = [false; 5];
+            return Vec::new();
+        };
+        let p = &self.params;
+        let mut candidates: Vec<(usize, f64)> = Vec::new();
+        for (f, tip) in tips.iter().enumerate() {
+            let h = self.keyboard.height(*tip);
+            let hist = &mut self.history[f];
+            hist.push(h);
+            if hist.len() > p.descent_frames + 1 {
+                hist.remove(0);
+            }
+            if h > p.release_mm {
+                self.armed[f] = true;
+            }
+            if self.armed[f] && h < p.touch_mm {
+                let descent = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
+                let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
+                if descent >= p.min_descent_mm && spaced {
+                    candidates.push((f, descent));
+                }
+            }
+        }
+        let deepest = candidates.iter().map(|c| c.1).fold(0.0, f64::max);
+        let mut presses = Vec::new();
+        for (f, descent) in candidates {
+            if descent < p.simultaneous_ratio * deepest {
+                continue;
+            }
+            self.armed[f] = false;
+            self.last_press[f] = Some(frame);
+            if let Some(key) = self.keyboard.key_at(tips[f]) {
+                presses.push(KeyPress { frame, key, finger: Finger::ALL[f] });
+            }
+        }
+        presses
+    }
+}
+
+/// The text typed by a list of presses (in order).
+pub fn typed_text(presses: &[KeyPress]) -> String {
+    presses.iter().map(|p| p.key).collect()
+}
+
+/// Levenshtein distance between two strings (characters).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for j in 0..b.len() {
+            let cur = row[j + 1];
+            row[j + 1] = if ca == b[j] { prev } else { 1 + prev.min(row[j]).min(row[j + 1]) };
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// Character error rate of `typed` against `truth`: edit distance over the truth's length.
+pub fn character_error_rate(typed: &str, truth: &str) -> f64 {
+    let n = truth.chars().count();
+    if n == 0 {
+        return if typed.is_empty() { 0.0 } else { 1.0 };
+    }
+    edit_distance(typed, truth) as f64 / n as f64
+}
+
+/// The touch-typing finger of a key for a right hand that types the whole layout: columns of the
+/// right half by the standard assignment (index y/u h/j n/m, middle i k ,, ring o l ., little p ; /),
+/// the left half mirrored (the hand moves over it), space with the thumb. `None` off the layout.
+pub fn finger_for_key(key: char) -> Option<Finger> {
+    let key = key.to_ascii_lowercase();
+    if key == ' ' {
+        return Some(Finger::Thumb);
+    }
+    let column = ROWS.iter().find_map(|(chars, _, _)| chars.chars().position(|c| c == key))?;
+    Some(match column {
+        0 | 9 => Finger::Little,
+        1 | 8 => Finger::Ring,
+        2 | 7 => Finger::Middle,
+        _ => Finger::Index,
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn flat() -> Keyboard {
+        Keyboard::new(19.05, DVec3::new(-100.0, 0.0, 500.0), DVec3::X, DVec3::Y).unwrap()
+    }
+
+    #[test]
+    fn key_cells_round_trip() {
+        let kb = flat();
+        for c in key_cells() {
+            let p = kb.key_center(c.key).unwrap();
+            assert_eq!(kb.key_at(p), Some(c.key));
+            assert!(kb.height(p).abs() < 1e-9);
+        }
+        assert_eq!(kb.key_at(kb.origin + DVec3::new(-30.0, 0.0, 0.0)), None);
+        let parsed = Keyboard::parse_json(&kb.to_json()).unwrap();
+        assert!((parsed.origin - kb.origin).length() < 1e-9);
+    }
+
+    #[test]
+    fn bad_keyboard_json_is_explained() {
+        let bad = r#"{"layout": "ansi-qwerty", "pitch_mm": 19.05, "origin_mm": [0,0,1], "row_dir": [1,0,0], "col_dir": [1,0.1,0]}"#;
+        assert!(Keyboard::parse_json(bad).unwrap_err().contains("orthogonal"));
+        assert!(Keyboard::parse_json("{").unwrap_err().contains("JSON"));
+        assert!(Keyboard::parse_json(r#"{"layout": "dvorak"}"#).unwrap_err().contains("dvorak"));
+    }
+
+    #[test]
+    fn cer_counts_edits() {
+        assert_eq!(edit_distance("hello", "hallo"), 1);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert!((character_error_rate("helo world", "hello world") - 1.0 / 11.0).abs() < 1e-12);
+    }
+}

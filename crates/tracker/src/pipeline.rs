@@ -1,0 +1,445 @@
+//! Whole-sequence runs: [`track_sequence`] (what `mlfm track` does) and [`evaluate`] (`mlfm eval`).
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use glam::DVec3;
+use mlfm_kinematics::{Finger, HandPose, HandShape, PinholeCamera, Side};
+use mlfm_models::{HandModel, SilhouetteParams, visible_silhouette_into};
+
+use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character_error_rate, typed_text};
+use crate::plot::{LinePlot, Series};
+use crate::sequence::{
+    KeyEvent, Sequence, TrackLine, TrackRecord, read_events, read_groundtruth, read_tracks, write_lines,
+};
+use crate::track::{FrameFit, FrameStatus, Tracker, TrackerParams};
+
+/// Options of [`track_sequence`].
+#[derive(Debug, Clone)]
+pub struct TrackOptions {
+    /// Which hand.
+    pub side: Side,
+    /// Hand length (mm) of the tracker's model; `None` = the default 189 mm.
+    pub hand_length_mm: Option<f64>,
+    /// Write an overlay PNG every this many frames (0 = none).
+    pub overlay_every: usize,
+    /// Tracker settings.
+    pub params: TrackerParams,
+    /// Key-press detection settings.
+    pub detector: DetectorParams,
+}
+
+impl Default for TrackOptions {
+    fn default() -> Self {
+        TrackOptions {
+            side: Side::Right,
+            hand_length_mm: None,
+            overlay_every: 0,
+            params: TrackerParams::default(),
+            detector: DetectorParams::default(),
+        }
+    }
+}
+
+/// What a tracking run did.
+#[derive(Debug, Clone, Default)]
+pub struct TrackSummary {
+    /// Frames read.
+    pub frames: usize,
+    /// Frames skipped (missing or unreadable), with the reason.
+    pub skipped: Vec<(usize, String)>,
+    /// Frames without a hand or lost.
+    pub lost: usize,
+    /// Re-initialisations after the first.
+    pub recoveries: usize,
+    /// Mean data-to-model error over fitted frames (mm).
+    pub mean_error_mm: f64,
+    /// Median milliseconds per frame (features + fit).
+    pub median_ms: f64,
+    /// Median milliseconds per stage.
+    pub stage_median_ms: Vec<(&'static str, f64)>,
+    /// The typed text.
+    pub text: String,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// Whether the keyboard was estimated (no keyboard.json).
+    pub keyboard_estimated: bool,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// A keyboard placed under the hand's rest position when the sequence has none: on the fitted typing
+/// surface, key J under the index fingertip, rows along the hand's breadth (toward the little finger
+/// for a right hand), the typist behind the wrist.
+pub fn estimate_keyboard(
+    model: &HandModel,
+    pose: &HandPose,
+    plane_normal: DVec3,
+    plane_offset: f64,
+) -> Option<Keyboard> {
+    let frames = model.kinematics.forward(pose);
+    let up = plane_normal.normalize();
+    let onto = |p: DVec3| p - up * (up.dot(p) - plane_offset);
+    let flat = |v: DVec3| (v - up * v.dot(up)).normalize_or_zero();
+    let r = frames.camera_from_wrist.matrix3;
+    let forward = flat(r.x_axis);
+    let side = if model.kinematics.shape().side == Side::Right { 1.0 } else { -1.0 };
+    let row = flat(r.y_axis * side);
+    let col = -forward;
+    let pitch = 19.05;
+    let j = onto(frames.fingertip(Finger::Index));
+    Keyboard::new(pitch, j - (row * 6.25 + col * 1.0) * pitch, row, col).ok()
+}
+
+/// Tracks a sequence folder into `out` (created): tracks.jsonl, events.jsonl, text.txt and overlays.
+/// Frames that are missing or unreadable are skipped and reported; what was done is written even when
+/// a later frame fails. `progress(done, total, fps)` after each frame.
+pub fn track_sequence(
+    seq_dir: &Path,
+    out: &Path,
+    options: &TrackOptions,
+    mut progress: impl FnMut(usize, usize, f64),
+) -> Result<TrackSummary> {
+    let seq = Sequence::open(seq_dir)?;
+    std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    let shape = HandShape::from_dimensions(
+        options.side,
+        options.hand_length_mm.unwrap_or(189.0),
+        options.hand_length_mm.map_or(84.0, |l| l * 84.0 / 189.0),
+    )?;
+    let model = HandModel::new(&shape)?;
+    let mut tracker = Tracker::new(model, seq.camera, options.params.clone());
+    let last = *seq.frames.last().unwrap_or(&0);
+    let mut summary = TrackSummary { keyboard_estimated: seq.keyboard.is_none(), ..TrackSummary::default() };
+    let mut detector = seq.keyboard.map(|k| KeyDetector::new(k, options.detector.clone()));
+    let mut records = Vec::new();
+    let mut presses: Vec<KeyPress> = Vec::new();
+    let (mut errors, mut totals) = (Vec::new(), Vec::new());
+    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
+    let start = Instant::now();
+    let mut initialised = 0usize;
+    let hand = if options.side == Side::Right { "right" } else { "left" };
+    for n in 0..=last {
+        let fit = match seq.read_depth(n) {
+            Ok(depth) => match tracker.track(&depth) {
+                Ok(fit) => Some((fit, depth)),
+                Err(e) => {
+                    summary.skipped.push((n, format!("{}: {e}", seq.depth_path(n).display())));
+                    None
+                }
+            },
+            Err(e) => {
+                summary.skipped.push((n, format!("{e:#}")));
+                None
+            }
+        };
+        let Some((fit, depth)) = fit else {
+            if let Some(d) = detector.as_mut() {
+                d.push(n, None);
+            }
+            records.push(TrackRecord {
+                frame: n,
+                fingertips: None,
+                pose: None,
+                error_mm: None,
+                ms: Vec::new(),
+                status: format!("skipped: {}", summary.skipped.last().map_or("", |s| s.1.as_str())),
+            });
+            continue;
+        };
+        summary.frames += 1;
+        match fit.status {
+            FrameStatus::Lost | FrameStatus::NoHand => summary.lost += 1,
+            FrameStatus::Initialised | FrameStatus::Recovered => initialised += 1,
+            FrameStatus::Tracked => {}
+        }
+        if let Some(e) = fit.error_mm.filter(|_| fit.status != FrameStatus::Lost) {
+            errors.push(e);
+        }
+        totals.push(fit.ms[4].1);
+        for (k, (_, v)) in fit.ms.iter().enumerate() {
+            stages[k].push(*v);
+        }
+        let usable = fit.status != FrameStatus::Lost && fit.status != FrameStatus::NoHand;
+        if detector.is_none()
+            && usable
+            && let (Some(pose), Some(plane)) = (fit.pose, fit.features.plane)
+            && let Some(k) = estimate_keyboard(tracker.model(), &pose, plane.normal, plane.offset)
+        {
+            std::fs::write(out.join("keyboard.json"), k.to_json() + "\n")
+                .with_context(|| format!("{}: cannot write", out.join("keyboard.json").display()))?;
+            detector = Some(KeyDetector::new(k, options.detector.clone()));
+        }
+        if let Some(d) = detector.as_mut() {
+            presses.extend(d.push(n, fit.fingertips.as_ref().filter(|_| usable)));
+        }
+        if options.overlay_every > 0 && n % options.overlay_every == 0 {
+            let path = out.join(format!("overlay_{n:06}.png"));
+            draw_overlay(&depth, tracker.camera(), tracker.model(), &fit)
+                .save(&path)
+                .with_context(|| format!("{}: cannot write", path.display()))?;
+        }
+        records.push(TrackRecord {
+            frame: n,
+            fingertips: fit.fingertips.filter(|_| usable),
+            pose: fit.pose.filter(|_| usable).map(|p| p.0),
+            error_mm: fit.error_mm,
+            ms: fit.ms.to_vec(),
+            status: fit.status.name().to_string(),
+        });
+        progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
+    }
+    summary.recoveries = initialised.saturating_sub(1);
+    summary.mean_error_mm = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
+    summary.median_ms = median(&mut totals);
+    summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]
+        .iter()
+        .zip(stages.iter_mut())
+        .map(|(name, v)| (*name, median(v)))
+        .collect();
+    summary.text = typed_text(&presses);
+    summary.seconds = start.elapsed().as_secs_f64();
+    write_lines(&out.join("tracks.jsonl"), records.iter().map(|r| r.to_json()))?;
+    let events: Vec<KeyEvent> = presses
+        .iter()
+        .map(|p| KeyEvent {
+            frame: p.frame,
+            t: p.frame as f64 / seq.fps,
+            key: p.key,
+            finger: p.finger,
+            hand: hand.into(),
+        })
+        .collect();
+    write_lines(&out.join("events.jsonl"), events.iter().map(|e| e.to_json()))?;
+    std::fs::write(out.join("text.txt"), format!("{}\n", summary.text))
+        .with_context(|| format!("{}: cannot write", out.join("text.txt").display()))?;
+    Ok(summary)
+}
+
+/// The fitted model over the depth image (Fig. 9 analog): depth in grey, the model's visible ellipsoid
+/// outline green, its skeleton yellow, its fingertips red, the measured fingertips boxed cyan.
+pub fn draw_overlay(depth: &[u16], camera: &PinholeCamera, model: &HandModel, fit: &FrameFit) -> image::RgbImage {
+    let (w, h) = (camera.width, camera.height);
+    let mut img = image::RgbImage::from_fn(w as u32, h as u32, |x, y| {
+        let z = depth.get(y as usize * w + x as usize).copied().unwrap_or(0) as f64;
+        let g = if z > 0.0 { (255.0 * (1.0 - (z - 350.0) / 350.0)).clamp(20.0, 230.0) as u8 } else { 0 };
+        image::Rgb([g / 2, g / 2, g / 2])
+    });
+    let put = |img: &mut image::RgbImage, x: f64, y: f64, c: [u8; 3]| {
+        let (x, y) = (x.round() as i64, y.round() as i64);
+        if x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h {
+            img.put_pixel(x as u32, y as u32, image::Rgb(c));
+        }
+    };
+    for t in &fit.features.fingertips {
+        for d in -5i64..=5 {
+            for (dx, dy) in [(d, -5), (d, 5), (-5, d), (5, d)] {
+                put(&mut img, (t.pixel.0 as i64 + dx) as f64, (t.pixel.1 as i64 + dy) as f64, [40, 230, 230]);
+            }
+        }
+    }
+    let Some(pose) = fit.pose else { return img };
+    let frames = model.kinematics.forward(&pose);
+    let ellipsoids = model.ellipsoids.pose(&frames);
+    let mut outline = Vec::new();
+    visible_silhouette_into(
+        &ellipsoids,
+        camera,
+        &SilhouetteParams { samples_per_ellipsoid: 64, ..Default::default() },
+        &mut outline,
+    );
+    for p in &outline {
+        put(&mut img, p.pixel.x, p.pixel.y, [60, 230, 60]);
+    }
+    let joints = frames.named_joints();
+    let wrist = frames.camera_from_wrist.translation;
+    for f in Finger::ALL {
+        let mut chain: Vec<DVec3> = vec![wrist];
+        chain.extend(joints.iter().filter(|(name, _)| name.starts_with(f.name())).map(|(_, p)| *p));
+        chain.push(frames.fingertip(f));
+        for pair in chain.windows(2) {
+            let (a, b) = (camera.project(pair[0]), camera.project(pair[1]));
+            let steps = a.distance(b).ceil().max(1.0) as usize;
+            for s in 0..=steps {
+                let q = a.lerp(b, s as f64 / steps as f64);
+                put(&mut img, q.x, q.y, [240, 220, 40]);
+            }
+        }
+        let t = camera.project(frames.fingertip(f));
+        for dy in -2..=2 {
+            for dx in -2..=2 {
+                put(&mut img, t.x + dx as f64, t.y + dy as f64, [255, 40, 40]);
+            }
+        }
+    }
+    img
+}
+
+/// The evaluation's figures.
+#[derive(Debug, Clone, Default)]
+pub struct Evaluation {
+    /// Frames with ground truth.
+    pub frames: usize,
+    /// Frames where the tracker gave fingertips.
+    pub tracked: usize,
+    /// Per finger (thumb..little): mean, median, p95 fingertip error (mm) over tracked frames.
+    pub per_finger: [[f64; 3]; 5],
+    /// Over all fingers: mean, median, p95.
+    pub all: [f64; 3],
+    /// Fraction of frames (all of them; untracked ones fail) with max fingertip error below τ, τ = 0..50.
+    pub success: Vec<(f64, f64)>,
+    /// Mean data-to-model distance reported by the tracker (mm).
+    pub e3d_mm: f64,
+    /// Key presses: true positives, detected, true.
+    pub keys: (usize, usize, usize),
+    /// Precision, recall, F1.
+    pub prf: (f64, f64, f64),
+    /// Character error rate of the typed text against the true text.
+    pub cer: f64,
+    /// The typed and the true text.
+    pub texts: (String, String),
+    /// Median ms per frame (from tracks.jsonl).
+    pub ms_per_frame: f64,
+}
+
+fn stats(v: &mut [f64]) -> [f64; 3] {
+    if v.is_empty() {
+        return [f64::NAN; 3];
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let p95 = v[((v.len() as f64 * 0.95).ceil() as usize).clamp(1, v.len()) - 1];
+    [mean, v[v.len() / 2], p95]
+}
+
+/// A detected press matches a true one with the same key within this many frames.
+pub const MATCH_FRAMES: usize = 3;
+
+/// Evaluates the tracker's output folder against a sequence's ground truth; writes success.png there.
+pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
+    let truth = read_groundtruth(&seq_dir.join("groundtruth.jsonl"))?;
+    let tracks = read_tracks(&out.join("tracks.jsonl"))?;
+    let true_events =
+        if seq_dir.join("events.jsonl").exists() { read_events(&seq_dir.join("events.jsonl"))? } else { Vec::new() };
+    let events = read_events(&out.join("events.jsonl"))?;
+    let by_frame: std::collections::HashMap<usize, &TrackLine> = tracks.iter().map(|t| (t.frame, t)).collect();
+    let mut per_finger: [Vec<f64>; 5] = Default::default();
+    let mut max_errors = Vec::new();
+    let mut e3d = Vec::new();
+    let mut ms = Vec::new();
+    let mut tracked = 0;
+    for gt in &truth {
+        let track = by_frame.get(&gt.frame);
+        if let Some(t) = track {
+            if let Some(e) = t.error_mm {
+                e3d.push(e);
+            }
+            ms.push(t.ms_total);
+        }
+        match track.and_then(|t| t.fingertips) {
+            Some(tips) => {
+                tracked += 1;
+                let mut worst: f64 = 0.0;
+                for f in 0..5 {
+                    let e = tips[f].distance(gt.fingertips[f]);
+                    per_finger[f].push(e);
+                    worst = worst.max(e);
+                }
+                max_errors.push(worst);
+            }
+            None => max_errors.push(f64::INFINITY),
+        }
+    }
+    let mut all: Vec<f64> = per_finger.iter().flatten().copied().collect();
+    let mut eval = Evaluation { frames: truth.len(), tracked, ..Evaluation::default() };
+    for (out, errors) in eval.per_finger.iter_mut().zip(per_finger.iter_mut()) {
+        *out = stats(errors);
+    }
+    eval.all = stats(&mut all);
+    eval.success = (0..=50)
+        .map(|tau| {
+            let tau = tau as f64;
+            (tau, max_errors.iter().filter(|e| **e < tau).count() as f64 / max_errors.len().max(1) as f64)
+        })
+        .collect();
+    eval.e3d_mm = e3d.iter().sum::<f64>() / e3d.len().max(1) as f64;
+    eval.ms_per_frame = median(&mut ms);
+    // key presses: greedy matching in time order
+    let mut used = vec![false; true_events.len()];
+    let mut tp = 0;
+    for e in &events {
+        if let Some(j) = (0..true_events.len())
+            .filter(|j| {
+                !used[*j] && true_events[*j].key == e.key && true_events[*j].frame.abs_diff(e.frame) <= MATCH_FRAMES
+            })
+            .min_by_key(|j| true_events[*j].frame.abs_diff(e.frame))
+        {
+            used[j] = true;
+            tp += 1;
+        }
+    }
+    eval.keys = (tp, events.len(), true_events.len());
+    let precision = if events.is_empty() {
+        if true_events.is_empty() { 1.0 } else { 0.0 }
+    } else {
+        tp as f64 / events.len() as f64
+    };
+    let recall = if true_events.is_empty() { 1.0 } else { tp as f64 / true_events.len() as f64 };
+    let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
+    eval.prf = (precision, recall, f1);
+    let typed: String = events.iter().map(|e| e.key).collect();
+    let truth_text: String = true_events.iter().map(|e| e.key).collect();
+    eval.cer = character_error_rate(&typed, &truth_text);
+    eval.texts = (typed, truth_text);
+    let plot = LinePlot {
+        x_range: (0.0, 50.0),
+        y_range: (0.0, 1.0),
+        x_ticks: vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0],
+        y_ticks: vec![0.0, 0.2, 0.4, 0.6, 0.8, 1.0],
+        series: vec![Series { points: eval.success.clone(), color: [200, 40, 40] }],
+    };
+    let path = out.join("success.png");
+    plot.render(640, 400).save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(eval)
+}
+
+impl Evaluation {
+    /// The one-line JSON summary.
+    pub fn to_json(&self) -> serde_json::Value {
+        let r = |x: f64| {
+            if x.is_finite() { serde_json::json!((x * 1000.0).round() / 1000.0) } else { serde_json::Value::Null }
+        };
+        let fingers: serde_json::Map<String, serde_json::Value> = Finger::ALL
+            .iter()
+            .map(|f| {
+                let s = self.per_finger[f.index()];
+                (f.name().to_string(), serde_json::json!({"mean": r(s[0]), "median": r(s[1]), "p95": r(s[2])}))
+            })
+            .collect();
+        let at = |tau: f64| self.success.iter().find(|s| s.0 == tau).map_or(f64::NAN, |s| s.1);
+        serde_json::json!({
+            "frames": self.frames,
+            "tracked": self.tracked,
+            "fingertip_mean_mm": r(self.all[0]),
+            "fingertip_median_mm": r(self.all[1]),
+            "fingertip_p95_mm": r(self.all[2]),
+            "per_finger": fingers,
+            "success_15mm": r(at(15.0)),
+            "e3d_mm": r(self.e3d_mm),
+            "key_precision": r(self.prf.0),
+            "key_recall": r(self.prf.1),
+            "key_f1": r(self.prf.2),
+            "cer": r(self.cer),
+            "typed": self.texts.0,
+            "truth": self.texts.1,
+            "ms_per_frame": r(self.ms_per_frame),
+        })
+    }
+}

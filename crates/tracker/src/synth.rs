@@ -1,0 +1,632 @@
+//! Synthetic typing sequences (the generator behind `cargo xtask synth` and `mlfm demo`): a typing
+//! motion from text, rendered by ray casting into the sequence format with ground truth, through a depth
+//! sensor noise model. Only the generator knows the truth; the tracker reads its files like a sensor's.
+//!
+//! **Not the tracker's hand.** The generating hand is perturbed from the default shape, seeded: hand
+//! length and breadth ×(1 ± 3 %) on top of `hand_scale`, every bone length ×(1 ± 6 %), every
+//! ellipsoid radius of the skin's blend ×(1 ± 8 %) (so the skin surface is another one), and the
+//! forearm is an extra ellipsoid the tracker's model does not have.
+//!
+//! **Scene.** Camera 640×480, fx = fy = 575 px; the desk 450–550 mm away along the optical axis,
+//! tilted 15–25° (seeded); the keyboard of the sequence format lies on it, the typist toward the image
+//! bottom, and the forearm leaves through the bottom border.
+//!
+//! **Motion** (`kind = typing`): the right hand types the whole layout (finger per column, the left half
+//! mirrored, space with the thumb; [`crate::finger_for_key`]). Per key, 150–300 ms (seeded): the hand
+//! glides so the chosen finger's contact point lies on the key centre, the finger flexes (MCP, PIP, DIP
+//! together; the wrist lowers only if the joint limits do not reach) until its tip touches the surface,
+//! holds, lifts; the neighbouring fingers flex a quarter as much in sympathy. The hand hovers with the
+//! lowest fingertip 12 mm above the keys, with a 1 mm tremor.
+//!
+//! **Sensor noise** (`noise`: 0 none, 1 like a structured-light or ToF camera at 0.5 m, 2 twice as
+//! bad): z-dependent Gaussian noise σ = 1.1 mm·(z / 500 mm)², a +0.1 % depth-scale bias, dropouts at
+//! depth edges (> 10 mm step, p = 0.4) and grazing angles (beyond 75°, p = 0.6), flying pixels at edges
+//! (p = 0.1, a depth between the two sides), a few random holes of 2–4 px radius, 1 mm quantisation.
+
+use glam::{DMat3, DVec3};
+use mlfm_kinematics::{Bone, Dof, Finger, HandFrames, HandPose, HandShape, JointLimits, Segment, Side};
+use mlfm_models::{
+    DepthImage, EllipsoidModel, EllipsoidSpec, HandModel, PinholeCamera, Plane, PosedEllipsoid, PosedEllipsoids, Scene,
+    SkinModel, render_into,
+};
+
+use crate::keyboard::{Keyboard, finger_for_key};
+use std::path::Path;
+
+use crate::sequence::{KeyEvent, camera_json, depth_path, fingertips_json, round3, write_depth_png, write_lines};
+
+/// A small seeded generator (SplitMix64) for reproducible scenes and noise.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a seed.
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed ^ 0x6d6c_666d)
+    }
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in [a, b).
+    pub fn range(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * self.uniform()
+    }
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let (u, v) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// What the hand does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MotionKind {
+    /// Types the text.
+    Typing,
+    /// Hovers still (tremor only) for as many frames as typing the text would take.
+    Static,
+    /// Waves: the hand sweeps over the keyboard, turns, the fingers flex and spread, nothing typed.
+    Wave,
+    /// Types the text, but halfway the hand leaves the image for half a second and comes back.
+    Occlusion,
+}
+
+impl MotionKind {
+    /// Parses `typing|static|wave|occlusion`.
+    pub fn parse(s: &str) -> Option<MotionKind> {
+        Some(match s {
+            "typing" => MotionKind::Typing,
+            "static" => MotionKind::Static,
+            "wave" => MotionKind::Wave,
+            "occlusion" => MotionKind::Occlusion,
+            _ => return None,
+        })
+    }
+}
+
+/// Settings of a synthetic sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SynthParams {
+    /// The text typed (letters, digits, `,./;` and space).
+    pub text: String,
+    /// Seed of everything random.
+    pub seed: u64,
+    /// Sensor noise level 0, 1 or 2.
+    pub noise: u8,
+    /// Size of the generating hand relative to the default 189 × 84 mm.
+    pub hand_scale: f64,
+    /// The motion.
+    pub kind: MotionKind,
+    /// Frames per second.
+    pub fps: f64,
+}
+
+impl Default for SynthParams {
+    fn default() -> Self {
+        SynthParams {
+            text: "hello world".into(),
+            seed: 1,
+            noise: 1,
+            hand_scale: 1.0,
+            kind: MotionKind::Typing,
+            fps: 30.0,
+        }
+    }
+}
+
+/// A planned sequence: scene, per-frame true poses and the true key presses; frames render on demand.
+pub struct Synth {
+    /// The camera.
+    pub camera: PinholeCamera,
+    /// Frames per second.
+    pub fps: f64,
+    /// The keyboard on the desk.
+    pub keyboard: Keyboard,
+    /// The desk.
+    pub desk: Plane,
+    /// The generating hand's shape (perturbed).
+    pub shape: HandShape,
+    /// The generating hand.
+    pub hand: HandModel,
+    /// The true pose per frame.
+    pub poses: Vec<HandPose>,
+    /// The true key presses.
+    pub events: Vec<KeyEvent>,
+    noise: u8,
+    seed: u64,
+}
+
+fn smoothstep(t: f64) -> f64 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// The flexion DoFs a press drives, with their share of the press amount.
+fn press_dofs(finger: Finger) -> [(Dof, f64); 3] {
+    match finger {
+        Finger::Thumb => [(Dof::ThumbMcpFlexion, 0.6), (Dof::ThumbIpFlexion, 0.5), (Dof::ThumbTmAbduction, 0.3)],
+        f => {
+            let d = f.first_dof();
+            let dof = |i| Dof::from_index(d + i).unwrap_or(Dof::WristTx);
+            [(dof(2), 0.6), (dof(3), 0.35), (dof(4), 0.15)]
+        }
+    }
+}
+
+impl Synth {
+    /// Plans a sequence. Errors: a character not on the keyboard, a hand scale outside 0.5–2, an unknown
+    /// noise level.
+    pub fn new(params: &SynthParams) -> Result<Synth, String> {
+        if !(params.hand_scale.is_finite() && (0.5..=2.0).contains(&params.hand_scale)) {
+            return Err(format!("hand scale must be between 0.5 and 2, got {}", params.hand_scale));
+        }
+        if params.noise > 2 {
+            return Err(format!("noise level must be 0, 1 or 2, got {}", params.noise));
+        }
+        if !(params.fps.is_finite() && (5.0..=240.0).contains(&params.fps)) {
+            return Err(format!("fps must be between 5 and 240, got {}", params.fps));
+        }
+        let text = params.text.to_lowercase();
+        if let Some(c) = text.chars().find(|c| finger_for_key(*c).is_none()) {
+            return Err(format!("the text holds {c:?}, which is not a key of the ANSI QWERTY layout"));
+        }
+        if params.kind != MotionKind::Static && params.kind != MotionKind::Wave && text.is_empty() {
+            return Err("the text to type is empty".into());
+        }
+        let mut rng = Rng::new(params.seed);
+        let camera = PinholeCamera::vga();
+        let tilt = rng.range(15.0, 25.0).to_radians();
+        let distance = rng.range(450.0, 550.0);
+        let up = DVec3::new(0.0, -tilt.sin(), -tilt.cos());
+        let centre = DVec3::new(0.0, 0.0, distance);
+        let desk = Plane::through(centre, up);
+        let row = DVec3::X;
+        let col = DVec3::new(0.0, tilt.cos(), -tilt.sin());
+        let pitch = 19.05;
+        let kb_centre = centre - col * 40.0 + row * rng.range(-10.0, 10.0);
+        let keyboard = Keyboard::new(pitch, kb_centre - (row * 4.75 + col * 1.0) * pitch, row, col)?;
+
+        let shape = perturbed_shape(params.hand_scale, &mut rng).map_err(|e| e.to_string())?;
+        let hand = perturbed_model(&shape, &mut rng).map_err(|e| e.to_string())?;
+        let rotation = DMat3::from_cols(-col, row, -up);
+        let limits = JointLimits::default();
+        let mut planner = Planner { hand: &hand, limits: &limits, rotation, keyboard, up, rng, poses: Vec::new() };
+        let events = planner.plan(&text, params)?;
+        let poses = planner.poses;
+        Ok(Synth {
+            camera,
+            fps: params.fps,
+            keyboard,
+            desk,
+            shape,
+            hand,
+            poses,
+            events,
+            noise: params.noise,
+            seed: params.seed,
+        })
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Whether there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// The true forward kinematics of frame `i`.
+    pub fn frames(&self, i: usize) -> HandFrames {
+        self.hand.kinematics.forward(&self.poses[i])
+    }
+
+    /// Renders frame `i`: the noise-free z-depth (f32 mm) and labels into `clean`, and returns the
+    /// sensor's u16 depth.
+    pub fn render_frame(&self, i: usize, clean: &mut DepthImage) -> Vec<u16> {
+        let frames = self.frames(i);
+        let skinned = self.hand.skin.skin(&frames);
+        let forearm = forearm(&self.shape, &frames);
+        let scene = Scene::default()
+            .with_skin(&self.hand.skin, &skinned)
+            .unwrap_or_default()
+            .with_ellipsoids(PosedEllipsoids { items: vec![forearm] })
+            .with_plane(self.desk);
+        render_into(&scene, &self.camera, true, clean);
+        let mut rng = Rng::new(self.seed.wrapping_mul(0x1000_0000_01b3).wrapping_add(i as u64 + 1));
+        sensor_noise(clean, &self.camera, self.noise, &mut rng)
+    }
+}
+
+/// The default shape, scaled and perturbed (see the module documentation).
+fn perturbed_shape(scale: f64, rng: &mut Rng) -> Result<HandShape, mlfm_kinematics::Error> {
+    let length = 189.0 * scale * rng.range(0.97, 1.03);
+    let breadth = 84.0 * scale * rng.range(0.97, 1.03);
+    let mut shape = HandShape::from_dimensions(Side::Right, length, breadth)?;
+    for finger in Finger::ALL {
+        for bone in [Bone::Metacarpal, Bone::Proximal, Bone::Middle, Bone::Distal] {
+            if let Some(l) = shape.bone_length(finger, bone) {
+                shape.set_bone_length(finger, bone, l * rng.range(0.94, 1.06))?;
+            }
+        }
+    }
+    Ok(shape)
+}
+
+/// A hand whose ellipsoids (and so its blended skin) are perturbed too.
+fn perturbed_model(shape: &HandShape, rng: &mut Rng) -> Result<HandModel, mlfm_models::Error> {
+    let kinematics = mlfm_kinematics::HandKinematics::new(shape)?;
+    let mut ellipsoids = EllipsoidModel::new(shape);
+    for e in &mut ellipsoids.ellipsoids {
+        e.radii *= DVec3::new(rng.range(0.95, 1.05), rng.range(0.92, 1.08), rng.range(0.92, 1.08));
+    }
+    let skin = SkinModel::new(&kinematics, &ellipsoids)?;
+    Ok(HandModel { kinematics, ellipsoids, skin })
+}
+
+/// The forearm: an elongated ellipsoid behind the wrist, in the wrist frame.
+fn forearm(shape: &HandShape, frames: &HandFrames) -> PosedEllipsoid {
+    let b = shape.hand_breadth_mm;
+    let spec = EllipsoidSpec {
+        segment: Segment::Palm,
+        center: DVec3::new(-150.0, 0.0, 0.05 * b),
+        radii: DVec3::new(165.0, 0.36 * b, 0.28 * b),
+    };
+    let camera_from_unit = frames.camera_from_wrist * spec.segment_from_unit();
+    PosedEllipsoid { spec, camera_from_unit, unit_from_camera: camera_from_unit.inverse() }
+}
+
+struct Planner<'a> {
+    hand: &'a HandModel,
+    limits: &'a JointLimits,
+    rotation: DMat3,
+    keyboard: Keyboard,
+    up: DVec3,
+    rng: Rng,
+    poses: Vec<HandPose>,
+}
+
+impl Planner<'_> {
+    fn height(&self, p: DVec3) -> f64 {
+        self.keyboard.height(p)
+    }
+
+    /// The hover posture (fingers curled), translation 0, with a small seeded variation.
+    fn posture(&mut self) -> HandPose {
+        let mut p = HandPose::default();
+        p.set_rotation_vector(mlfm_kinematics::so3::log(self.rotation));
+        for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+            let d = f.first_dof();
+            p.0[d + 2] = 0.30 + self.rng.range(-0.04, 0.04);
+            p.0[d + 3] = 0.55 + self.rng.range(-0.05, 0.05);
+            p.0[d + 4] = 0.30 + self.rng.range(-0.05, 0.05);
+        }
+        p[Dof::ThumbMcpFlexion] = 0.25;
+        p[Dof::ThumbIpFlexion] = 0.2;
+        self.limits.clamp(&p)
+    }
+
+    fn with_translation(&self, pose: &HandPose, t: DVec3) -> HandPose {
+        let mut p = *pose;
+        p.set_translation(t);
+        p
+    }
+
+    /// Places the hand at `target` on the desk (its index fingertip above it) at hover height.
+    fn hover_at(&self, posture: &HandPose, anchor: DVec3) -> HandPose {
+        let f = self.hand.kinematics.forward(posture);
+        let lowest = Finger::ALL[1..].iter().map(|g| self.height(f.fingertip(*g))).fold(f64::INFINITY, f64::min);
+        let tip = f.fingertip(Finger::Index);
+        // move in the plane so the index tip is over `anchor`, then to hover height
+        let d = anchor - tip;
+        let lateral = d - self.up * d.dot(self.up);
+        self.with_translation(posture, posture.translation() + lateral + self.up * (12.0 - lowest))
+    }
+
+    /// A posture with finger `finger` pressed by `amount` and neighbours by a quarter of it.
+    fn pressed(&self, base: &HandPose, finger: Finger, amount: f64) -> HandPose {
+        let mut p = *base;
+        for (dof, share) in press_dofs(finger) {
+            p[dof] += share * amount;
+        }
+        if finger != Finger::Thumb {
+            for n in [finger.index() - 1, finger.index() + 1] {
+                if (1..=4).contains(&n) && n != finger.index() {
+                    for (dof, share) in press_dofs(Finger::ALL[n]) {
+                        p[dof] += 0.25 * share * amount;
+                    }
+                }
+            }
+        }
+        self.limits.clamp(&p)
+    }
+
+    /// Press amount and extra wrist lowering for `finger`'s tip to touch the desk.
+    fn contact(&self, base: &HandPose, finger: Finger) -> (f64, f64) {
+        let tip_height =
+            |a: f64| self.height(self.hand.kinematics.forward(&self.pressed(base, finger, a)).fingertip(finger));
+        let max = 1.6;
+        if tip_height(max) > 0.0 {
+            return (max, tip_height(max));
+        }
+        let (mut lo, mut hi) = (0.0, max);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if tip_height(mid) > 0.0 { lo = mid } else { hi = mid }
+        }
+        (hi, 0.0)
+    }
+
+    /// The pose with `finger` pressed by the fraction `s` of its contact, the contact point over `key`.
+    fn key_pose(&self, base: &HandPose, finger: Finger, key: DVec3, s: f64, contact: (f64, f64)) -> HandPose {
+        let mut p = self.pressed(base, finger, contact.0 * s);
+        let mut t = p.translation() - self.up * contact.1 * s;
+        p.set_translation(t);
+        // keep the finger's (pressed) tip over the key
+        let full = {
+            let mut q = self.pressed(base, finger, contact.0);
+            q.set_translation(base.translation() - self.up * contact.1);
+            self.hand.kinematics.forward(&q).fingertip(finger)
+        };
+        let d = key - full;
+        t += d - self.up * d.dot(self.up);
+        p.set_translation(t);
+        p
+    }
+
+    fn tremor(&mut self, p: &HandPose, frame: usize) -> HandPose {
+        let mut q = *p;
+        let w = frame as f64 * 0.37;
+        q.set_translation(p.translation() + DVec3::new(w.sin(), (1.3 * w).cos(), (0.7 * w).sin() * 0.5));
+        q
+    }
+
+    fn plan(&mut self, text: &str, params: &SynthParams) -> Result<Vec<KeyEvent>, String> {
+        let fps = params.fps;
+        let home = self.keyboard.key_center('j').ok_or("no key j")?;
+        let base = self.posture();
+        let rest = self.hover_at(&base, home);
+        let mut events = Vec::new();
+        // the hand enters settled: a few still frames to start on
+        let lead = (0.4 * fps).round() as usize;
+        for _ in 0..lead {
+            let frame = self.poses.len();
+            let p = self.tremor(&rest, frame);
+            self.poses.push(p);
+        }
+        match params.kind {
+            MotionKind::Static => {
+                let n = ((text.chars().count() as f64 * 0.22 + 1.0) * fps).round() as usize;
+                for _ in 0..n {
+                    let frame = self.poses.len();
+                    let p = self.tremor(&rest, frame);
+                    self.poses.push(p);
+                }
+            }
+            MotionKind::Wave => self.wave(&rest, (3.0 * fps) as usize),
+            MotionKind::Typing | MotionKind::Occlusion => {
+                let mut current = rest;
+                let chars: Vec<char> = text.chars().collect();
+                for (k, c) in chars.iter().enumerate() {
+                    if params.kind == MotionKind::Occlusion && k == chars.len() / 2 {
+                        self.leave(&current, (0.5 * fps) as usize);
+                    }
+                    let finger = finger_for_key(*c).ok_or("key")?;
+                    let key = self.keyboard.key_center(*c).ok_or("key")?;
+                    let mut posture = self.posture();
+                    // hover posture with this finger's tip over the key (the index anchors the hand)
+                    let f = self.hand.kinematics.forward(&self.hover_at(&posture, home));
+                    let offset = f.fingertip(finger) - f.fingertip(Finger::Index);
+                    posture = self.hover_at(&posture, key - offset);
+                    let contact = self.contact(&posture, finger);
+                    let duration = self.rng.range(0.15, 0.30);
+                    let n = ((duration * fps).round() as usize).max(5);
+                    let down = (0.45 * n as f64).ceil() as usize;
+                    let hold = ((0.15 * n as f64).round() as usize).max(1);
+                    let up = n.saturating_sub(down + hold).max(1);
+                    let start_pose = current;
+                    let first = self.poses.len();
+                    for i in 0..down {
+                        let s = smoothstep((i + 1) as f64 / down as f64);
+                        let m = smoothstep((i + 1) as f64 / (down.max(2) - 1) as f64);
+                        let target = self.key_pose(&posture, finger, key, s, contact);
+                        self.poses.push(blend(&start_pose, &target, m));
+                    }
+                    for _ in 0..hold {
+                        self.poses.push(self.key_pose(&posture, finger, key, 1.0, contact));
+                    }
+                    for i in 0..up {
+                        let s = 1.0 - smoothstep((i + 1) as f64 / up as f64);
+                        self.poses.push(self.key_pose(&posture, finger, key, s, contact));
+                    }
+                    current = *self.poses.last().unwrap_or(&posture);
+                    // the event: the first frame whose fingertip touches the desk (within 0.5 mm)
+                    let touch = (first..self.poses.len())
+                        .find(|i| self.height(self.hand.kinematics.forward(&self.poses[*i]).fingertip(finger)) <= 0.5);
+                    if let Some(frame) = touch {
+                        events.push(KeyEvent { frame, t: frame as f64 / fps, key: *c, finger, hand: "right".into() });
+                    }
+                }
+            }
+        }
+        let tail = (0.3 * fps).round() as usize;
+        let last = *self.poses.last().unwrap_or(&rest);
+        for _ in 0..tail {
+            self.poses.push(last);
+        }
+        Ok(events)
+    }
+
+    /// The hand slides out of the image along the row and back.
+    fn leave(&mut self, from: &HandPose, frames: usize) {
+        let away = self.keyboard.row_dir * 420.0 - self.up * -60.0;
+        for i in 0..frames {
+            let s = (std::f64::consts::PI * (i + 1) as f64 / frames as f64).sin();
+            let mut p = *from;
+            p.set_translation(from.translation() + away * smoothstep(s * 1.6));
+            self.poses.push(p);
+        }
+    }
+
+    fn wave(&mut self, rest: &HandPose, frames: usize) {
+        for i in 0..frames {
+            let t = i as f64 / frames as f64 * std::f64::consts::TAU;
+            let mut p = *rest;
+            p.set_translation(
+                rest.translation() + self.keyboard.row_dir * 60.0 * t.sin() + self.up * 15.0 * (1.0 - t.cos()),
+            );
+            let yaw = so3_about(self.up, 0.25 * (2.0 * t).sin());
+            p.set_rotation_vector(mlfm_kinematics::so3::log(yaw * self.rotation));
+            for (k, f) in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little].iter().enumerate() {
+                let d = f.first_dof();
+                let phase = (3.0 * t - k as f64 * 0.8).sin();
+                p.0[d + 1] = 0.12 * phase * if k < 2 { -1.0 } else { 1.0 };
+                p.0[d + 2] = 0.25 + 0.35 * (0.5 + 0.5 * phase);
+                p.0[d + 3] = 0.4 + 0.4 * (0.5 + 0.5 * phase);
+            }
+            p[Dof::ThumbTmAbduction] += 0.3 * t.sin();
+            let p = self.limits.clamp(&p);
+            self.poses.push(p);
+        }
+    }
+}
+
+fn so3_about(axis: DVec3, angle: f64) -> DMat3 {
+    DMat3::from_axis_angle(axis.normalize(), angle)
+}
+
+/// Linear blend of two poses (rotation vectors blended linearly: the poses here are close).
+fn blend(a: &HandPose, b: &HandPose, t: f64) -> HandPose {
+    let mut p = *a;
+    for i in 0..p.0.len() {
+        p.0[i] = a.0[i] + (b.0[i] - a.0[i]) * t;
+    }
+    p
+}
+
+/// The depth sensor (see the module documentation): clean f32 depth to noisy u16 millimetres.
+pub fn sensor_noise(clean: &DepthImage, camera: &PinholeCamera, level: u8, rng: &mut Rng) -> Vec<u16> {
+    let (w, h) = (clean.width, clean.height);
+    let z = &clean.depth;
+    let quantise = |v: f64| v.round().clamp(0.0, 65535.0) as u16;
+    if level == 0 {
+        return z.iter().map(|v| quantise(*v as f64)).collect();
+    }
+    let k = level as f64;
+    let mut out = vec![0u16; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            let zi = z[i] as f64;
+            if zi <= 0.0 {
+                continue;
+            }
+            // the largest step to a 4-neighbour, and the surface's slant from depth gradients
+            let at = |xx: usize, yy: usize| z[yy * w + xx] as f64;
+            let (xl, xr, yu, yd) = (x.saturating_sub(1), (x + 1).min(w - 1), y.saturating_sub(1), (y + 1).min(h - 1));
+            let neighbours = [at(xl, y), at(xr, y), at(x, yu), at(x, yd)];
+            let (mut step, mut other) = (0.0f64, zi);
+            for n in neighbours {
+                let d = if n > 0.0 { (n - zi).abs() } else { 0.0 };
+                if d > step {
+                    step = d;
+                    other = n;
+                }
+            }
+            let edge = step > 10.0;
+            let grazing = if edge {
+                false
+            } else {
+                let p = camera.unproject(x as f64, y as f64, zi);
+                let px =
+                    camera.unproject(xr as f64, y as f64, at(xr, y)) - camera.unproject(xl as f64, y as f64, at(xl, y));
+                let py =
+                    camera.unproject(x as f64, yd as f64, at(x, yd)) - camera.unproject(x as f64, yu as f64, at(x, yu));
+                let n = px.cross(py).normalize_or_zero();
+                n.dot(p.normalize()).abs() < 75f64.to_radians().cos()
+            };
+            if (edge && rng.uniform() < 0.4 * k) || (grazing && rng.uniform() < (0.6 * k).min(0.95)) {
+                continue;
+            }
+            let mut v = zi;
+            if edge && rng.uniform() < 0.1 * k {
+                v = zi + (other - zi) * rng.range(0.2, 0.8);
+            }
+            let sigma = 1.1 * k * (zi / 500.0).powi(2);
+            out[i] = quantise(v * 1.001 + sigma * rng.normal());
+        }
+    }
+    // holes
+    let holes = (3.0 * k) as usize;
+    for _ in 0..holes {
+        let (cx, cy, r) = (rng.range(0.0, w as f64), rng.range(0.0, h as f64), rng.range(2.0, 4.0));
+        for y in (cy - r).max(0.0) as usize..((cy + r) as usize + 1).min(h) {
+            for x in (cx - r).max(0.0) as usize..((cx + r) as usize + 1).min(w) {
+                if (x as f64 - cx).hypot(y as f64 - cy) <= r {
+                    out[y * w + x] = 0;
+                }
+            }
+        }
+    }
+    out
+}
+
+impl Synth {
+    /// The ground-truth line of frame `i` (groundtruth.jsonl), with the true pose as an extension.
+    pub fn groundtruth_json(&self, i: usize) -> String {
+        let frames = self.frames(i);
+        let joints: serde_json::Map<String, serde_json::Value> =
+            frames.named_joints().iter().map(|(k, p)| (k.to_string(), serde_json::json!(round3(*p)))).collect();
+        serde_json::json!({
+            "frame": i,
+            "t": (i as f64 / self.fps * 1e4).round() / 1e4,
+            "hand": "right",
+            "fingertips_mm": fingertips_json(&frames.fingertips),
+            "joints_mm": joints,
+            "pose": self.poses[i].0.iter().map(|x| (x * 1e6).round() / 1e6).collect::<Vec<_>>(),
+        })
+        .to_string()
+    }
+
+    /// Writes the whole sequence into `dir` (created): camera.json, keyboard.json, depth/NNNNNN.png,
+    /// groundtruth.jsonl, events.jsonl and synth.json (the generating hand's shape). `progress` is
+    /// called after each frame.
+    pub fn write(&self, dir: &Path, mut progress: impl FnMut(usize, usize)) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let depth_dir = dir.join("depth");
+        std::fs::create_dir_all(&depth_dir).with_context(|| format!("{}: cannot create", depth_dir.display()))?;
+        let write = |name: &str, text: String| {
+            let path = dir.join(name);
+            std::fs::write(&path, text + "\n").with_context(|| format!("{}: cannot write", path.display()))
+        };
+        write("camera.json", camera_json(&self.camera, self.fps))?;
+        write("keyboard.json", self.keyboard.to_json())?;
+        write(
+            "synth.json",
+            serde_json::json!({
+                "generator": "mlfm-tracker synth (perturbed hand, forearm, sensor noise)",
+                "hand_length_mm": self.shape.hand_length_mm,
+                "hand_breadth_mm": self.shape.hand_breadth_mm,
+                "noise": self.noise,
+                "seed": self.seed,
+                "text": self.events.iter().map(|e| e.key).collect::<String>(),
+            })
+            .to_string(),
+        )?;
+        let mut clean = DepthImage::default();
+        for i in 0..self.len() {
+            let depth = self.render_frame(i, &mut clean);
+            write_depth_png(&depth_path(dir, i), &depth, self.camera.width, self.camera.height)?;
+            progress(i + 1, self.len());
+        }
+        write_lines(&dir.join("groundtruth.jsonl"), (0..self.len()).map(|i| self.groundtruth_json(i)))?;
+        write_lines(&dir.join("events.jsonl"), self.events.iter().map(|e| e.to_json()))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,887 @@
+//! The multi-level tracker (§IV, Fig. 4): per frame, bottom-up,
+//! 1. **skeletal level** — measured 3D fingertips against the model's end-effectors;
+//! 2. **ellipsoid level** — measured finger-silhouette pixels against the model's visible ellipsoid
+//!    outline (nearest neighbour in the image, re-paired every SCG iteration; residuals in millimetres
+//!    at the model point's depth, Jacobians through the point's segment, eq. 13);
+//! 3. **polygon level** — random surface samples against the skin's nearest vertices (re-paired every
+//!    iteration);
+//!
+//! each minimised by SCG from the level before, joint limits as SCG's box. The levels accumulate: level
+//! 2 keeps the fingertip term and level 3 both (down-weighted), so a later level cannot undo what an
+//! earlier one established with better evidence. A weak temporal prior pulls toward the motion
+//! prediction (constant velocity, damped by half), which keeps the degrees of freedom no feature
+//! constrains in this frame where they were.
+//!
+//! **Robust loss.** Every data term is Huber's (`huber_mm`, quadratic up to it, linear beyond), so
+//! flying pixels, the rest of a forearm the wrist cut left, desk pixels at a touching fingertip and
+//! wrong pairings pull with a bounded force. Fingertips further than `tip_gate_mm` from every model
+//! tip are not paired at all.
+//!
+//! **Start and recovery.** Without a current pose (first frame, after a loss) the hand is initialised
+//! from the segmented hand alone: the palm lies on the typing surface's plane (palm toward it), its
+//! long axis from the hand's centroid toward the mean of the fingertips (or the principal axis of the
+//! hand pixels pointing away from where the arm leaves the image), the wrist half a hand length behind
+//! the centroid; fingers in a relaxed curl. Four fits from this start at yaw −20°, 0°, +20° and from
+//! the mirrored principal axis compete by the data-to-model error. A tracked frame whose error exceeds
+//! `lost_error_mm` is re-initialised on the spot; the better of the two is kept, and a frame still
+//! above it counts as lost (the next one starts from scratch).
+
+use std::time::Instant;
+
+use glam::{DMat3, DVec2, DVec3};
+use mlfm_features::{FeatureExtractor, FeatureParams, Features};
+use mlfm_kinematics::{DOF_COUNT, Dof, Finger, HandFrames, HandPose, JointLimits, PinholeCamera, Segment};
+use mlfm_models::{
+    HandModel, PosedEllipsoids, SilhouetteParams, SilhouettePoint, SkinQuery, SkinnedMesh, SurfaceHit, TriangleMesh,
+    visible_silhouette_into,
+};
+use mlfm_scg::{Bounds, Control, Objective, Scg, ScgParams};
+
+/// Settings of the [`Tracker`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerParams {
+    /// Feature extraction.
+    pub features: FeatureParams,
+    /// SCG iterations of the skeletal, ellipsoid and polygon levels.
+    pub iterations: [usize; 3],
+    /// Huber threshold of every data term (mm).
+    pub huber_mm: f64,
+    /// Measured fingertips further than this from every model fingertip are left unpaired (mm).
+    pub tip_gate_mm: f64,
+    /// Weight of the earlier levels' terms inside a later level.
+    pub carry_weight: f64,
+    /// Temporal prior: mm² per rad² on the joint angles, per mm² on the translation, and mm² per rad²
+    /// on the global rotation.
+    pub prior: [f64; 3],
+    /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
+    pub lost_error_mm: f64,
+    /// Fewer hand pixels than this: no hand in the frame.
+    pub min_hand_pixels: usize,
+    /// The ellipsoid level matches the whole hand outline (except where it touches the image border)
+    /// instead of the finger silhouettes between clefts only.
+    pub whole_contour: bool,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        TrackerParams {
+            features: FeatureParams::default(),
+            iterations: [25, 15, 15],
+            huber_mm: 5.0,
+            tip_gate_mm: 40.0,
+            carry_weight: 0.3,
+            prior: [1.0, 0.0, 2.0],
+            lost_error_mm: 8.0,
+            min_hand_pixels: 1500,
+            whole_contour: false,
+        }
+    }
+}
+
+/// What happened to a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameStatus {
+    /// Fitted from the previous frame.
+    Tracked,
+    /// Fitted from a fresh initialisation (first frame or after a loss).
+    Initialised,
+    /// Tracking failed in this frame and a fresh initialisation did better.
+    Recovered,
+    /// A fit was made but its error is above `lost_error_mm`.
+    Lost,
+    /// No hand found.
+    NoHand,
+}
+
+impl FrameStatus {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            FrameStatus::Tracked => "tracked",
+            FrameStatus::Initialised => "initialised",
+            FrameStatus::Recovered => "recovered",
+            FrameStatus::Lost => "lost",
+            FrameStatus::NoHand => "no hand",
+        }
+    }
+}
+
+/// The outcome of one frame.
+#[derive(Debug, Clone)]
+pub struct FrameFit {
+    /// The fitted pose (`None` without a hand).
+    pub pose: Option<HandPose>,
+    /// Its fingertips thumb..little.
+    pub fingertips: Option<[DVec3; 5]>,
+    /// Mean distance of the surface samples to the fitted skin surface (mm).
+    pub error_mm: Option<f64>,
+    /// What happened.
+    pub status: FrameStatus,
+    /// Milliseconds per stage: features, skeletal, ellipsoid, polygon, total.
+    pub ms: [(&'static str, f64); 5],
+    /// The objective after each SCG iteration of each level (the last fit made).
+    pub traces: [Vec<f64>; 3],
+    /// The features of the frame.
+    pub features: Features,
+}
+
+/// Which terms an objective evaluation includes, and their weights.
+#[derive(Debug, Clone, Copy)]
+struct Weights {
+    tips: f64,
+    silhouette: f64,
+    surface: f64,
+}
+
+/// A measured silhouette pixel paired with a model outline point.
+#[derive(Debug, Clone, Copy)]
+struct SilPair {
+    segment: Segment,
+    local: DVec3,
+    /// The measured point in 3D, when known (fingertips): the residual is then the full 3D one.
+    point: Option<DVec3>,
+    /// (u − cx)/fx, (v − cy)/fy of the measured pixel.
+    ray: DVec2,
+}
+
+/// The multi-level objective.
+struct MultiLevel<'a> {
+    model: &'a HandModel,
+    camera: &'a PinholeCamera,
+    weights: Weights,
+    huber: f64,
+    tips: Vec<(Finger, (DVec2, Option<DVec3>))>,
+    tip_pairs: Vec<SilPair>,
+    sil_pixels: &'a [DVec2],
+    sil_pairs: Vec<SilPair>,
+    samples: &'a [DVec3],
+    surface_pairs: Vec<(u32, [f64; 3])>,
+    hits: Vec<SurfaceHit>,
+    front: TriangleMesh,
+    front_index: Vec<u32>,
+    prediction: HandPose,
+    prior: [f64; DOF_COUNT],
+    frames: HandFrames,
+    skinned: SkinnedMesh,
+    ellipsoids: PosedEllipsoids,
+    outline: Vec<SilhouettePoint>,
+}
+
+/// Barycentric coordinates of `p` (on or near the triangle's plane) in triangle (a, b, c), clamped to
+/// the triangle.
+fn barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
+    let (e0, e1, d) = (b - a, c - a, p - a);
+    let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
+    let (d20, d21) = (d.dot(e0), d.dot(e1));
+    let den = d00 * d11 - d01 * d01;
+    if den.abs() < 1e-18 {
+        return [1.0, 0.0, 0.0];
+    }
+    let v = ((d11 * d20 - d01 * d21) / den).clamp(0.0, 1.0);
+    let w = ((d00 * d21 - d01 * d20) / den).clamp(0.0, 1.0 - v);
+    [1.0 - v - w, v, w]
+}
+
+/// The first segment of a finger (its metacarpal), whose outline is the palm's.
+fn first_segment(finger: Finger) -> Segment {
+    Segment::ALL[1 + if finger == Finger::Thumb { 0 } else { 4 * finger.index() - 1 }]
+}
+
+fn distal(finger: Finger) -> Segment {
+    Segment::ALL[match finger {
+        Finger::Thumb => 3,
+        f => 3 + 4 * f.index(),
+    }]
+}
+
+impl MultiLevel<'_> {
+    fn set(&mut self, x: &[f64]) {
+        let mut pose = HandPose::default();
+        pose.0.copy_from_slice(x);
+        self.model.kinematics.forward_into(&pose, &mut self.frames);
+        if self.weights.surface > 0.0 {
+            self.model.skin.skin_into(&self.frames, &mut self.skinned);
+        }
+    }
+
+    /// Huber cost and its derivative over e (divided by e: the factor on the residual vector).
+    fn rho(&self, e: f64) -> (f64, f64) {
+        let h = self.huber;
+        if e <= h { (e * e, 2.0) } else { (2.0 * h * e - h * h, 2.0 * h / e.max(1e-12)) }
+    }
+
+    /// Re-pairs the fingertips, the silhouette pixels and the surface samples at the current state.
+    fn repair(&mut self) {
+        let need_outline = (self.weights.tips > 0.0 && !self.tips.is_empty())
+            || (self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty());
+        if need_outline {
+            self.model.ellipsoids.pose_into(&self.frames, &mut self.ellipsoids);
+            let params = SilhouetteParams { skip: &[Segment::Palm], ..SilhouetteParams::default() };
+            visible_silhouette_into(&self.ellipsoids, self.camera, &params, &mut self.outline);
+        }
+        let c = self.camera;
+        let to_pixel = |q: &DVec2| DVec2::new(q.x * c.fx + c.cx, q.y * c.fy + c.cy);
+        if self.weights.tips > 0.0 {
+            // a contour fingertip is where the finger's outline reaches furthest along the finger in the
+            // image, which for a curled finger is not the anatomical tip: pair with that outline point
+            self.tip_pairs.clear();
+            for (finger, q) in &self.tips {
+                let tip = self.frames.fingertip(*finger);
+                let base = self.frames.camera_from(Segment::ALL[first_segment(*finger).index() + 1]).translation;
+                let dir = (c.project(tip) - c.project(base)).normalize_or_zero();
+                let best = self
+                    .outline
+                    .iter()
+                    .filter(|o| o.segment.finger() == Some(*finger) && o.segment != first_segment(*finger))
+                    .max_by(|a, b| a.pixel.dot(dir).total_cmp(&b.pixel.dot(dir)));
+                let pair = match best {
+                    Some(o) if o.pixel.dot(dir) > c.project(tip).dot(dir) - 15.0 => {
+                        SilPair { segment: o.segment, local: o.local, ray: q.0, point: q.1 }
+                    }
+                    _ => SilPair {
+                        segment: distal(*finger),
+                        local: self.frames.to_local(distal(*finger), tip),
+                        ray: q.0,
+                        point: q.1,
+                    },
+                };
+                self.tip_pairs.push(pair);
+            }
+        }
+        if self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty() {
+            self.sil_pairs.clear();
+            for q in self.sil_pixels {
+                let pixel = to_pixel(q);
+                let best = self
+                    .outline
+                    .iter()
+                    .min_by(|a, b| a.pixel.distance_squared(pixel).total_cmp(&b.pixel.distance_squared(pixel)));
+                if let Some(b) = best {
+                    self.sil_pairs.push(SilPair { segment: b.segment, local: b.local, ray: *q, point: None });
+                }
+            }
+        }
+        if self.weights.surface > 0.0 && !self.samples.is_empty() {
+            // each sample pairs with the nearest point of the skin surface, kept as barycentric
+            // coordinates on its triangle so it moves with the skin (nearest vertices, the paper's
+            // choice, leave a bias of the vertex spacing and many shallow local minima)
+            // only the surface facing the camera can have produced a depth sample: pairing with the
+            // far side would let a hand displaced along the view direction look as good as the truth
+            let tris = &self.model.skin.rest.triangles;
+            let v = &self.skinned.vertices;
+            let orientation: f64 = tris
+                .iter()
+                .map(|t| v[t[0] as usize].dot(v[t[1] as usize].cross(v[t[2] as usize])))
+                .sum::<f64>()
+                .signum();
+            self.front.triangles.clear();
+            self.front_index.clear();
+            for (i, t) in tris.iter().enumerate() {
+                let [a, b, c] = t.map(|k| v[k as usize]);
+                if orientation * (b - a).cross(c - a).dot(a) < 0.0 {
+                    self.front.triangles.push(*t);
+                    self.front_index.push(i as u32);
+                }
+            }
+            if let Ok(query) = SkinQuery::new(&self.skinned, &self.front) {
+                query.nearest_surface_points(self.samples, &mut self.hits);
+                self.surface_pairs.clear();
+                for h in &self.hits {
+                    let original = self.front_index[h.triangle as usize];
+                    let [a, b, c] = tris[original as usize].map(|k| v[k as usize]);
+                    self.surface_pairs.push((original, barycentric(h.point, a, b, c)));
+                }
+            }
+        }
+    }
+
+    /// The model point of a pair and its residual: 3D when the measured point is known, else lateral
+    /// (mm at the model point's depth, z = 0).
+    fn residual(&self, pair: &SilPair) -> (DVec3, DVec3) {
+        let q = self.frames.point(pair.segment, pair.local);
+        match pair.point {
+            Some(m) => (q, q - m),
+            None => (q, DVec3::new(q.x - pair.ray.x * q.z, q.y - pair.ray.y * q.z, 0.0)),
+        }
+    }
+
+    fn pairs_value(&self, pairs: &[SilPair]) -> f64 {
+        pairs.iter().map(|p| self.rho(self.residual(p).1.length()).0).sum::<f64>() / pairs.len().max(1) as f64
+    }
+
+    fn pairs_gradient(&self, pairs: &[SilPair], weight: f64, grad: &mut [f64; DOF_COUNT]) {
+        let scale = weight / pairs.len().max(1) as f64;
+        for pair in pairs {
+            let (q, r) = self.residual(pair);
+            let (_, d) = self.rho(r.length());
+            // d|r|²/dq: the lateral residual's depends on q.z through the ray
+            let dq = match pair.point {
+                Some(_) => r,
+                None => DVec3::new(r.x, r.y, -pair.ray.x * r.x - pair.ray.y * r.y),
+            } * (d * scale);
+            self.frames.jacobian_at(pair.segment, q).accumulate_transpose(dq, grad);
+        }
+    }
+
+    /// The skin point of a (triangle, barycentric) pair at the current state.
+    fn surface_point(&self, pair: &(u32, [f64; 3])) -> DVec3 {
+        let t = self.model.skin.rest.triangles[pair.0 as usize];
+        let v = &self.skinned.vertices;
+        v[t[0] as usize] * pair.1[0] + v[t[1] as usize] * pair.1[1] + v[t[2] as usize] * pair.1[2]
+    }
+
+    fn prior_value(&self, x: &[f64]) -> f64 {
+        x.iter().zip(&self.prediction.0).zip(&self.prior).map(|((a, b), w)| w * (a - b) * (a - b)).sum()
+    }
+}
+
+impl Objective for MultiLevel<'_> {
+    fn value(&mut self, x: &[f64]) -> f64 {
+        self.set(x);
+        let mut total = self.prior_value(x);
+        let w = self.weights;
+        if w.tips > 0.0 && !self.tip_pairs.is_empty() {
+            total += w.tips * self.pairs_value(&self.tip_pairs);
+        }
+        if w.silhouette > 0.0 && !self.sil_pairs.is_empty() {
+            total += w.silhouette * self.pairs_value(&self.sil_pairs);
+        }
+        if w.surface > 0.0 && !self.surface_pairs.is_empty() {
+            let s: f64 = self
+                .samples
+                .iter()
+                .zip(&self.surface_pairs)
+                .map(|(m, pair)| self.rho(self.surface_point(pair).distance(*m)).0)
+                .sum();
+            total += w.surface * s / self.surface_pairs.len() as f64;
+        }
+        total
+    }
+
+    fn gradient(&mut self, x: &[f64], g: &mut [f64]) {
+        self.set(x);
+        let mut grad = [0.0; DOF_COUNT];
+        for i in 0..DOF_COUNT {
+            grad[i] = 2.0 * self.prior[i] * (x[i] - self.prediction.0[i]);
+        }
+        let w = self.weights;
+        if w.tips > 0.0 && !self.tip_pairs.is_empty() {
+            self.pairs_gradient(&self.tip_pairs, w.tips, &mut grad);
+        }
+        if w.silhouette > 0.0 && !self.sil_pairs.is_empty() {
+            self.pairs_gradient(&self.sil_pairs, w.silhouette, &mut grad);
+        }
+        if w.surface > 0.0 && !self.surface_pairs.is_empty() {
+            let scale = w.surface / self.surface_pairs.len() as f64;
+            let tris = &self.model.skin.rest.triangles;
+            for (m, pair) in self.samples.iter().zip(&self.surface_pairs) {
+                let r = self.surface_point(pair) - *m;
+                let (_, d) = self.rho(r.length());
+                for (v, b) in tris[pair.0 as usize].iter().zip(pair.1) {
+                    let rv = r * (d * scale * b);
+                    self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, *v as usize, rv, &mut grad);
+                }
+            }
+        }
+        g.copy_from_slice(&grad);
+    }
+}
+
+/// The fingertip pairing, in the image (contour tips have no reliable depth): labelled tips by label;
+/// otherwise the assignment of measured tips to model fingers of least total lateral distance (mm at
+/// the model tip's depth; every injective one is tried, at most 7 × 5), pairs beyond the gate dropped.
+/// Returns each paired finger with the measured tip's normalised image coordinates.
+fn pair_fingertips(
+    features: &Features,
+    camera: &PinholeCamera,
+    model_tips: &[DVec3; 5],
+    gate: f64,
+) -> Vec<(Finger, (DVec2, Option<DVec3>))> {
+    let measured: Vec<(Option<Finger>, DVec2, Option<DVec3>)> = features
+        .fingertips
+        .iter()
+        .map(|t| {
+            let (u, v) = (t.pixel.0 as f64, t.pixel.1 as f64);
+            (t.label, DVec2::new((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy), t.position)
+        })
+        .collect();
+    let lateral = |f: usize, q: DVec2| {
+        let p = model_tips[f];
+        DVec2::new(p.x - q.x * p.z, p.y - q.y * p.z).length()
+    };
+    if measured.len() == 5 && measured.iter().all(|(l, _, _)| l.is_some()) {
+        return measured
+            .iter()
+            .filter_map(|(l, q, p)| l.map(|f| (f, (*q, *p))))
+            .filter(|(f, q)| lateral(f.index(), q.0) < gate)
+            .collect();
+    }
+    let m: Vec<(DVec2, Option<DVec3>)> = measured.iter().map(|(_, q, p)| (*q, *p)).take(7).collect();
+    let cost: Vec<[f64; 5]> = m.iter().map(|q| std::array::from_fn(|f| lateral(f, q.0))).collect();
+    // depth-first over assignments, each measured tip to a free finger or to none
+    let mut best: (f64, Vec<Option<usize>>) = (f64::INFINITY, vec![None; m.len()]);
+    let mut current = vec![None; m.len()];
+    fn search(
+        i: usize,
+        used: u8,
+        total: f64,
+        cost: &[[f64; 5]],
+        gate: f64,
+        current: &mut Vec<Option<usize>>,
+        best: &mut (f64, Vec<Option<usize>>),
+    ) {
+        if total >= best.0 {
+            return;
+        }
+        if i == cost.len() {
+            *best = (total, current.clone());
+            return;
+        }
+        for f in 0..5 {
+            if used & (1 << f) == 0 && cost[i][f] < gate {
+                current[i] = Some(f);
+                search(i + 1, used | (1 << f), total + cost[i][f], cost, gate, current, best);
+            }
+        }
+        current[i] = None;
+        search(i + 1, used, total + gate, cost, gate, current, best);
+    }
+    search(0, 0, 0.0, &cost, gate, &mut current, &mut best);
+    best.1.iter().zip(&m).filter_map(|(f, q)| f.map(|f| (Finger::ALL[f], *q))).collect()
+}
+
+/// The per-stream tracker.
+pub struct Tracker {
+    model: HandModel,
+    limits: JointLimits,
+    params: TrackerParams,
+    extractor: FeatureExtractor,
+    camera: PinholeCamera,
+    previous: Option<HandPose>,
+    before_previous: Option<HandPose>,
+    silhouette_pixels: Vec<DVec2>,
+    scg: Scg,
+}
+
+impl Tracker {
+    /// A tracker for this model and camera.
+    pub fn new(model: HandModel, camera: PinholeCamera, params: TrackerParams) -> Tracker {
+        Tracker {
+            extractor: FeatureExtractor::new(params.features.clone()),
+            model,
+            limits: JointLimits::default(),
+            params,
+            camera,
+            previous: None,
+            before_previous: None,
+            silhouette_pixels: Vec::new(),
+            scg: Scg::new(DOF_COUNT),
+        }
+    }
+
+    /// The hand model.
+    pub fn model(&self) -> &HandModel {
+        &self.model
+    }
+
+    /// The camera.
+    pub fn camera(&self) -> &PinholeCamera {
+        &self.camera
+    }
+
+    /// Forgets the current pose (the next frame initialises).
+    pub fn reset(&mut self) {
+        self.previous = None;
+        self.before_previous = None;
+    }
+
+    /// Tracks one depth frame (u16 mm, the camera's size).
+    pub fn track(&mut self, depth: &[u16]) -> Result<FrameFit, mlfm_features::Error> {
+        let t0 = Instant::now();
+        let features = self.extractor.extract(depth, &self.camera)?;
+        let ms_features = t0.elapsed().as_secs_f64() * 1e3;
+        let mut fit = FrameFit {
+            pose: None,
+            fingertips: None,
+            error_mm: None,
+            status: FrameStatus::NoHand,
+            ms: [("features", ms_features), ("skeletal", 0.0), ("ellipsoid", 0.0), ("polygon", 0.0), ("total", 0.0)],
+            traces: Default::default(),
+            features: Features::default(),
+        };
+        if features.mask_area < self.params.min_hand_pixels || features.samples.len() < 20 {
+            self.reset();
+            fit.ms[4].1 = t0.elapsed().as_secs_f64() * 1e3;
+            fit.features = features;
+            return Ok(fit);
+        }
+        self.prepare(&features);
+        let mut ms = [0.0; 3];
+        let (pose, error, status, traces) = match self.previous {
+            Some(prev) => {
+                let prediction = match self.before_previous {
+                    Some(pp) => {
+                        let mut p = prev;
+                        for i in 0..DOF_COUNT {
+                            p.0[i] += 0.5 * (prev.0[i] - pp.0[i]);
+                        }
+                        self.limits.clamp(&p)
+                    }
+                    None => prev,
+                };
+                let (poses, traces) = self.fit_levels(&features, &prediction, &prediction, 1.0, &mut ms);
+                let pose = poses[2];
+                let error = self.surface_error(&pose, &features.samples);
+                if error > self.params.lost_error_mm {
+                    let (p2, e2, t2) = self.initialise(&features, &mut ms);
+                    if e2 < error {
+                        let status =
+                            if e2 > self.params.lost_error_mm { FrameStatus::Lost } else { FrameStatus::Recovered };
+                        (p2, e2, status, t2)
+                    } else {
+                        (pose, error, FrameStatus::Lost, traces)
+                    }
+                } else {
+                    (pose, error, FrameStatus::Tracked, traces)
+                }
+            }
+            None => {
+                let (p, e, t) = self.initialise(&features, &mut ms);
+                let status = if e > self.params.lost_error_mm { FrameStatus::Lost } else { FrameStatus::Initialised };
+                (p, e, status, t)
+            }
+        };
+        if status == FrameStatus::Lost {
+            self.reset();
+        } else {
+            self.before_previous = self.previous;
+            self.previous = Some(pose);
+        }
+        let frames = self.model.kinematics.forward(&pose);
+        fit.pose = Some(pose);
+        fit.fingertips = Some(frames.fingertips);
+        fit.error_mm = Some(error);
+        fit.status = status;
+        fit.traces = traces;
+        fit.ms[1].1 = ms[0];
+        fit.ms[2].1 = ms[1];
+        fit.ms[3].1 = ms[2];
+        fit.ms[4].1 = t0.elapsed().as_secs_f64() * 1e3;
+        fit.features = features;
+        Ok(fit)
+    }
+
+    /// Mean distance from the samples to the skin surface at `pose` (E3D).
+    pub fn surface_error(&self, pose: &HandPose, samples: &[DVec3]) -> f64 {
+        if samples.is_empty() {
+            return 0.0;
+        }
+        let frames = self.model.kinematics.forward(pose);
+        let skinned = self.model.skin.skin(&frames);
+        let Ok(query) = SkinQuery::new(&skinned, &self.model.skin.rest) else { return f64::INFINITY };
+        let mut hits: Vec<SurfaceHit> = Vec::new();
+        query.nearest_surface_points(samples, &mut hits);
+        hits.iter().zip(samples).map(|(h, s)| h.point.distance(*s)).sum::<f64>() / samples.len() as f64
+    }
+
+    /// Runs the three levels from `start`; `prior_scale` scales the temporal prior.
+    fn fit_levels(
+        &mut self,
+        features: &Features,
+        start: &HandPose,
+        prediction: &HandPose,
+        prior_scale: f64,
+        ms: &mut [f64; 3],
+    ) -> ([HandPose; 3], [Vec<f64>; 3]) {
+        let levels = [
+            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0 },
+            Weights { tips: self.params.carry_weight, silhouette: 1.0, surface: 0.0 },
+            Weights { tips: self.params.carry_weight, silhouette: self.params.carry_weight, surface: 1.0 },
+        ];
+        let mut x = self.limits.clamp(start).0;
+        let mut traces: [Vec<f64>; 3] = Default::default();
+        let model_tips = self.model.kinematics.forward(&HandPose(x)).fingertips;
+        let tips = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm);
+        let mut poses = [HandPose(x); 3];
+        for (level, weights) in levels.iter().enumerate() {
+            let t = Instant::now();
+            let iterations = self.params.iterations[level];
+            let (pose, trace) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, iterations);
+            x = pose.0;
+            poses[level] = pose;
+            traces[level] = trace;
+            ms[level] += t.elapsed().as_secs_f64() * 1e3;
+        }
+        (poses, traces)
+    }
+
+    /// Fits a single level (or any weighting of the terms) from `x0`.
+    #[allow(clippy::too_many_arguments)]
+    fn fit(
+        &mut self,
+        features: &Features,
+        tips: &[(Finger, (DVec2, Option<DVec3>))],
+        x0: &[f64; DOF_COUNT],
+        prediction: &HandPose,
+        prior_scale: f64,
+        weights: Weights,
+        iterations: usize,
+    ) -> (HandPose, Vec<f64>) {
+        let [w_angle, w_translation, w_rotation] = self.params.prior;
+        let mut prior = [w_angle * prior_scale; DOF_COUNT];
+        for i in 0..3 {
+            prior[i] = w_translation * prior_scale;
+            prior[3 + i] = w_rotation * prior_scale;
+        }
+        let mut objective = MultiLevel {
+            model: &self.model,
+            camera: &self.camera,
+            weights,
+            huber: self.params.huber_mm,
+            tips: tips.to_vec(),
+            tip_pairs: Vec::new(),
+            sil_pixels: &self.silhouette_pixels,
+            sil_pairs: Vec::new(),
+            samples: &features.samples,
+            surface_pairs: Vec::new(),
+            hits: Vec::new(),
+            front: TriangleMesh::default(),
+            front_index: Vec::new(),
+            prediction: *prediction,
+            prior,
+            frames: HandFrames::default(),
+            skinned: SkinnedMesh::default(),
+            ellipsoids: PosedEllipsoids::default(),
+            outline: Vec::new(),
+        };
+        let mut x = *x0;
+        objective.set(&x);
+        objective.repair();
+        let Ok(bounds) = Bounds::new(self.limits.lower.to_vec(), self.limits.upper.to_vec()) else {
+            return (HandPose(x), Vec::new());
+        };
+        let params = ScgParams { max_iterations: iterations, gradient_tolerance: 1e-7, ..ScgParams::default() };
+        let repairs = true;
+        let result = self.scg.minimize_with_callback(&mut objective, &mut x, Some(&bounds), &params, |state, o| {
+            if repairs {
+                o.set(state.x);
+                o.repair();
+                Control::ObjectiveChanged
+            } else {
+                Control::Continue
+            }
+        });
+        let trace = result.map(|r| r.trace).unwrap_or_default();
+        let mut pose = HandPose(x);
+        self.limits.clamp_in_place(&mut pose);
+        (pose, trace)
+    }
+
+    /// Candidate starts from the segmented hand alone (see the module documentation), each fitted; the
+    /// one of least data-to-model error wins.
+    fn initialise(&mut self, features: &Features, ms: &mut [f64; 3]) -> (HandPose, f64, [Vec<f64>; 3]) {
+        let mut best: Option<(HandPose, f64, [Vec<f64>; 3])> = None;
+        for start in self.initial_poses(features) {
+            let mut pose = start;
+            let mut traces = Default::default();
+            // two passes: the second pairs fingertips from a pose already near
+            for _ in 0..2 {
+                let (p, t) = self.fit_levels(features, &pose, &pose, 0.1, ms);
+                pose = p[2];
+                traces = t;
+            }
+            let error = self.surface_error(&pose, &features.samples);
+            if best.as_ref().is_none_or(|b| error < b.1) {
+                best = Some((pose, error, traces));
+            }
+        }
+        best.unwrap_or((HandPose::default(), f64::INFINITY, Default::default()))
+    }
+
+    fn initial_poses(&self, features: &Features) -> Vec<HandPose> {
+        let samples = &features.samples;
+        let n = samples.len().max(1) as f64;
+        let centroid = samples.iter().copied().sum::<DVec3>() / n;
+        // the palm faces the plane; without one, the camera (palm away from it)
+        let up = features.plane.map(|p| p.normal).unwrap_or(DVec3::NEG_Z);
+        let flat = |v: DVec3| (v - up * v.dot(up)).normalize_or_zero();
+        // principal axis of the samples in the plane
+        let mut cov = DMat3::ZERO;
+        for s in samples {
+            let d = flat(*s - centroid) * (*s - centroid).length();
+            cov += DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+        }
+        let mut axis = flat(DVec3::X);
+        for _ in 0..30 {
+            axis = (cov * axis).normalize_or_zero();
+        }
+        let tips: Vec<DVec3> = features.fingertips.iter().filter_map(|t| t.position).collect();
+        if !tips.is_empty() {
+            let toward = tips.iter().copied().sum::<DVec3>() / tips.len() as f64 - centroid;
+            if axis.dot(toward) < 0.0 {
+                axis = -axis;
+            }
+        } else {
+            // away from the image border the arm crosses: the contour's border pixels
+            let (w, h) = (self.camera.width as u32, self.camera.height as u32);
+            let border: Vec<DVec2> = features
+                .contour
+                .iter()
+                .filter(|(x, y)| *x <= 2 || *y <= 2 || *x + 3 >= w || *y + 3 >= h)
+                .map(|(x, y)| DVec2::new(*x as f64, *y as f64))
+                .collect();
+            if !border.is_empty() {
+                let b = border.iter().copied().sum::<DVec2>() / border.len() as f64;
+                let c = self.camera.project(centroid);
+                let a = self.camera.project(centroid + axis * 50.0) - c;
+                if a.dot(b - c) > 0.0 {
+                    axis = -axis;
+                }
+            }
+        }
+        let length = self.model.kinematics.shape().hand_length_mm;
+        let thickness = 0.25 * self.model.kinematics.shape().hand_breadth_mm;
+        let mut posture = HandPose::default();
+        for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+            let d = f.first_dof();
+            posture.0[d + 2] = 0.3;
+            posture.0[d + 3] = 0.5;
+            posture.0[d + 4] = 0.3;
+        }
+        posture[Dof::ThumbMcpFlexion] = 0.2;
+        let mut out = Vec::new();
+        for (yaw, flip) in [(0.0, false), (-20f64, false), (20.0, false), (0.0, true)] {
+            let fwd0 = if flip { -axis } else { axis };
+            let fwd = DMat3::from_axis_angle(up, yaw.to_radians()) * fwd0;
+            let z = -up;
+            let y = z.cross(fwd);
+            let rotation = DMat3::from_cols(fwd, y, z);
+            let mut p = posture;
+            p.set_rotation_vector(mlfm_kinematics::so3::log(rotation));
+            // the samples' centroid lies on the back of the hand, about the middle of its length
+            p.set_translation(centroid - fwd * 0.45 * length - up * thickness);
+            out.push(self.limits.clamp(&p));
+        }
+        out
+    }
+
+    /// Fits only the polygon level from `start` for `iterations` (the paper's single-level baseline,
+    /// Fig. 11), with the same prior; returns the pose and its trace.
+    pub fn fit_polygon_only(
+        &mut self,
+        features: &Features,
+        start: &HandPose,
+        iterations: usize,
+    ) -> (HandPose, Vec<f64>) {
+        let weights = Weights { tips: 0.0, silhouette: 0.0, surface: 1.0 };
+        self.fit(features, &[], &start.0, start, 1.0, weights, iterations)
+    }
+
+    /// Fits the three levels from `start` (prior toward `start`) with the given iterations; returns the
+    /// pose after each level and each level's trace (for the Fig. 11 comparison).
+    pub fn fit_levels_from(
+        &mut self,
+        features: &Features,
+        start: &HandPose,
+        iterations: [usize; 3],
+    ) -> ([HandPose; 3], [Vec<f64>; 3]) {
+        let saved = self.params.iterations;
+        self.params.iterations = iterations;
+        self.prepare(features);
+        let mut ms = [0.0; 3];
+        let out = self.fit_levels(features, start, start, 1.0, &mut ms);
+        self.params.iterations = saved;
+        out
+    }
+
+    /// The frame's silhouette pixels as normalised image coordinates.
+    fn prepare(&mut self, features: &Features) {
+        let c = &self.camera;
+        self.silhouette_pixels.clear();
+        if self.params.whole_contour {
+            // the whole outline but where it touches the image border (the arm leaves there)
+            let (w, h) = (c.width as u32, c.height as u32);
+            for (u, v) in features.contour.iter().step_by(3) {
+                if *u > 2 && *v > 2 && u + 3 < w && v + 3 < h {
+                    self.silhouette_pixels.push(DVec2::new((*u as f64 - c.cx) / c.fx, (*v as f64 - c.cy) / c.fy));
+                }
+            }
+        } else {
+            for s in &features.silhouettes {
+                for (u, v) in &s.pixels {
+                    self.silhouette_pixels.push(DVec2::new((*u as f64 - c.cx) / c.fx, (*v as f64 - c.cy) / c.fy));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::synth::{Synth, SynthParams};
+    use mlfm_kinematics::HandShape;
+    use mlfm_models::DepthImage;
+
+    /// The multi-level objective's analytic gradient matches central differences (every term).
+    #[test]
+    fn gradient_matches_differences() {
+        let synth = Synth::new(&SynthParams { text: "j".into(), ..SynthParams::default() }).unwrap();
+        let mut clean = DepthImage::default();
+        let depth = synth.render_frame(5, &mut clean);
+        let model = HandModel::new(&HandShape::default()).unwrap();
+        let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
+        let features = tracker.extractor.extract(&depth, &synth.camera).unwrap();
+        tracker.prepare(&features);
+        let mut pose = synth.poses[5];
+        pose.0[13] += 0.1;
+        pose.0[4] += 0.05;
+        let model_tips = tracker.model.kinematics.forward(&pose).fingertips;
+        let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0);
+        for weights in [
+            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0 },
+            Weights { tips: 0.0, silhouette: 1.0, surface: 0.0 },
+            Weights { tips: 0.0, silhouette: 0.0, surface: 1.0 },
+        ] {
+            let mut o = MultiLevel {
+                model: &tracker.model,
+                camera: &tracker.camera,
+                weights,
+                huber: 5.0,
+                tips: tips.clone(),
+                tip_pairs: Vec::new(),
+                sil_pixels: &tracker.silhouette_pixels,
+                sil_pairs: Vec::new(),
+                samples: &features.samples,
+                surface_pairs: Vec::new(),
+                hits: Vec::new(),
+                front: TriangleMesh::default(),
+                front_index: Vec::new(),
+                prediction: pose,
+                prior: [1.0; DOF_COUNT],
+                frames: HandFrames::default(),
+                skinned: SkinnedMesh::default(),
+                ellipsoids: PosedEllipsoids::default(),
+                outline: Vec::new(),
+            };
+            let x = pose.0;
+            o.set(&x);
+            o.repair();
+            let mut g = [0.0; DOF_COUNT];
+            o.gradient(&x, &mut g);
+            for i in 0..DOF_COUNT {
+                let h = if i < 3 { 1e-3 } else { 1e-6 };
+                let (mut a, mut b) = (x, x);
+                a[i] += h;
+                b[i] -= h;
+                let fd = (o.value(&a) - o.value(&b)) / (2.0 * h);
+                assert!(
+                    (fd - g[i]).abs() <= 1e-3 * (1.0 + fd.abs()),
+                    "{weights:?} dof {i}: analytic {} vs differences {fd}",
+                    g[i]
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,86 @@
+//! Key-press detection on synthetic fingertip trajectories (property tests).
+#![allow(clippy::unwrap_used)]
+
+use glam::DVec3;
+use mlfm_tracker::DetectorParams;
+use mlfm_tracker::keyboard::{KeyDetector, Keyboard, key_cells};
+use proptest::prelude::*;
+
+/// A keyboard tilted like the synthetic scenes: 20° about the camera's x axis, 480 mm away.
+fn keyboard() -> Keyboard {
+    let t = 20f64.to_radians();
+    let col = DVec3::new(0.0, t.cos(), -t.sin());
+    Keyboard::new(19.05, DVec3::new(-90.0, -20.0, 480.0), DVec3::X, col).unwrap()
+}
+
+/// Five fingertips hovering `hover` mm above the plane around `centre`, finger `f` at `height`.
+fn tips(kb: &Keyboard, centre: DVec3, f: usize, height: f64, hover: f64) -> [DVec3; 5] {
+    std::array::from_fn(|i| {
+        let p = centre + kb.row_dir * (i as f64 - f as f64) * 19.05 - kb.col_dir * if i == 0 { -40.0 } else { 0.0 };
+        p + kb.normal() * if i == f { height } else { hover }
+    })
+}
+
+/// Height profile of a tap: hover, down to `bottom` in `down` frames, hold, back up.
+fn tap(hover: f64, bottom: f64, down: usize, hold: usize) -> Vec<f64> {
+    let mut h = vec![hover; 8];
+    h.extend((1..=down).map(|i| hover + (bottom - hover) * i as f64 / down as f64));
+    h.extend(std::iter::repeat_n(bottom, hold));
+    h.extend((1..=down).map(|i| bottom + (hover - bottom) * i as f64 / down as f64));
+    h.extend(vec![hover; 6]);
+    h
+}
+
+proptest! {
+    /// A fingertip that dips to the plane inside a key cell gives exactly one event, for that key.
+    #[test]
+    fn a_dip_is_one_press(key in 0usize..41, finger in 1usize..5, du in -0.35f64..0.35, dv in -0.35f64..0.35,
+                          hover in 12.0f64..30.0, down in 2usize..5, hold in 1usize..4, bottom in -1.0f64..1.5) {
+        let kb = keyboard();
+        let cell = key_cells()[key];
+        let centre = kb.origin + (kb.row_dir * (cell.u + du * cell.width.min(1.0)) + kb.col_dir * (cell.v + dv)) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        let mut events = Vec::new();
+        for (frame, h) in tap(hover, bottom, down, hold).into_iter().enumerate() {
+            let t = tips(&kb, centre, finger, h, hover);
+            // the other fingers must not be on keys that matter: move them off the layout's plane
+            events.extend(detector.push(frame, Some(&t)));
+        }
+        prop_assert_eq!(events.len(), 1, "events {:?}", events);
+        prop_assert_eq!(events[0].key, cell.key);
+        prop_assert_eq!(events[0].finger.index(), finger);
+    }
+
+    /// A fingertip that comes down to 5 mm above the plane and hovers gives no event.
+    #[test]
+    fn hovering_is_no_press(key in 0usize..41, finger in 1usize..5, hover in 12.0f64..30.0, down in 2usize..5) {
+        let kb = keyboard();
+        let cell = key_cells()[key];
+        let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        for (frame, h) in tap(hover, 5.0, down, 10).into_iter().enumerate() {
+            prop_assert!(detector.push(frame, Some(&tips(&kb, centre, finger, h, hover))).is_empty());
+        }
+    }
+
+    /// Arbitrary trajectories (including non-finite values and lost frames) never panic, and a finger
+    /// never presses twice within the debounce interval.
+    #[test]
+    fn arbitrary_trajectories(points in proptest::collection::vec(
+        proptest::option::of(proptest::array::uniform5((-1e4f64..1e4, -1e4f64..1e4, -1e4f64..1e4))), 0..60)) {
+        let mut detector = KeyDetector::new(keyboard(), DetectorParams::default());
+        let mut last = [None::<usize>; 5];
+        for (frame, p) in points.iter().enumerate() {
+            let tips = p.map(|a| a.map(|(x, y, z)| DVec3::new(x, y, z)));
+            for e in detector.push(frame, tips.as_ref()) {
+                if let Some(l) = last[e.finger.index()] {
+                    prop_assert!(frame >= l + DetectorParams::default().min_interval_frames);
+                }
+                last[e.finger.index()] = Some(frame);
+            }
+        }
+        let nan = DetectorParams { touch_mm: f64::NAN, ..DetectorParams::default() };
+        let mut d = KeyDetector::new(keyboard(), nan);
+        prop_assert!(d.push(0, Some(&[DVec3::NAN; 5])).is_empty());
+    }
+}

@@ -1,0 +1,67 @@
+//! The sequence format, the generator and the whole `track` → `eval` path on a short synthetic
+//! sequence, with bad input.
+#![allow(clippy::unwrap_used)]
+
+use mlfm_tracker::pipeline::{TrackOptions, evaluate, track_sequence};
+use mlfm_tracker::sequence::{Sequence, read_events, read_groundtruth};
+use mlfm_tracker::synth::{MotionKind, Synth, SynthParams};
+
+fn temp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mlfm-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn generator_presses_touch_the_keys_and_differ_from_the_model() {
+    let synth = Synth::new(&SynthParams { text: "j k".into(), ..SynthParams::default() }).unwrap();
+    assert_eq!(synth.events.iter().map(|e| e.key).collect::<String>(), "j k");
+    for e in &synth.events {
+        let tip = synth.frames(e.frame).fingertip(e.finger);
+        assert!(synth.keyboard.height(tip) <= 0.5, "tip {} mm over the desk", synth.keyboard.height(tip));
+        assert_eq!(synth.keyboard.key_at(tip), Some(e.key));
+        // the frame before did not touch yet
+        let before = synth.frames(e.frame - 1).fingertip(e.finger);
+        assert!(synth.keyboard.height(before) > 0.5);
+    }
+    // the generating hand is another hand
+    assert!((synth.shape.hand_length_mm - 189.0).abs() > 0.01 || (synth.shape.hand_breadth_mm - 84.0).abs() > 0.01);
+    assert!(Synth::new(&SynthParams { text: "é".into(), ..SynthParams::default() }).is_err());
+    assert!(Synth::new(&SynthParams { hand_scale: f64::NAN, ..SynthParams::default() }).is_err());
+    assert!(
+        Synth::new(&SynthParams { text: String::new(), kind: MotionKind::Static, ..SynthParams::default() }).is_ok()
+    );
+}
+
+#[test]
+fn write_track_eval_and_survive_bad_frames() {
+    let seq = temp("seq");
+    let out = temp("out");
+    let synth = Synth::new(&SynthParams { text: "j".into(), seed: 3, ..SynthParams::default() }).unwrap();
+    synth.write(&seq, |_, _| {}).unwrap();
+    let opened = Sequence::open(&seq).unwrap();
+    assert_eq!(opened.frames.len(), synth.len());
+    assert!(opened.keyboard.is_some());
+    assert_eq!(read_groundtruth(&seq.join("groundtruth.jsonl")).unwrap().len(), synth.len());
+    assert_eq!(read_events(&seq.join("events.jsonl")).unwrap().len(), 1);
+    // damage: one frame unreadable, one missing
+    std::fs::write(seq.join("depth/000003.png"), b"not a png").unwrap();
+    std::fs::remove_file(seq.join("depth/000004.png")).unwrap();
+    let summary = track_sequence(&seq, &out, &TrackOptions::default(), |_, _, _| {}).unwrap();
+    assert_eq!(summary.skipped.len(), 2, "{:?}", summary.skipped);
+    assert!(summary.skipped[0].1.contains("000003.png"), "{}", summary.skipped[0].1);
+    let lines = std::fs::read_to_string(out.join("tracks.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), synth.len());
+    let eval = evaluate(&seq, &out).unwrap();
+    assert_eq!(eval.frames, synth.len());
+    assert!(eval.tracked > 0 && eval.all[0].is_finite());
+    assert!(out.join("success.png").exists());
+    // bad camera.json: a clear error naming the file
+    std::fs::write(seq.join("camera.json"), r#"{"width": 640, "height": -1}"#).unwrap();
+    let err = format!("{:#}", Sequence::open(&seq).unwrap_err());
+    assert!(err.contains("camera.json") && err.contains("height"), "{err}");
+    let err = format!("{:#}", Sequence::open(&seq.join("nowhere")).unwrap_err());
+    assert!(err.contains("nowhere"), "{err}");
+    let _ = std::fs::remove_dir_all(&seq);
+    let _ = std::fs::remove_dir_all(&out);
+}
