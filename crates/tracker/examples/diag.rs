@@ -32,18 +32,73 @@ fn main() -> anyhow::Result<()> {
     println!("samples mean z {mean:.1}; fitted pose {:?}", fit.pose.map(|p| p.0.map(|x| (x * 100.0).round() / 100.0)));
     println!("truth pose {:?}", truth.0.map(|x| (x * 100.0).round() / 100.0));
     println!("plane {:?}", fit.features.plane);
-    for (dt, dr) in [(0.0, 0.0), (10.0, 0.0), (0.0, 0.1), (20.0, 0.1)] {
+    // model depth minus measured depth: red where the model is nearer the camera, blue farther
+    for (name, pose) in [("fitted", fit.pose.unwrap_or_default()), ("truth", truth)] {
+        let frames = tracker.model().kinematics.forward(&pose);
+        let skinned = tracker.model().skin.skin(&frames);
+        let scene = mlfm_models::Scene::default().with_skin(&tracker.model().skin, &skinned)?;
+        let r = mlfm_models::render(&scene, &seq.camera, true);
+        let img = image::RgbImage::from_fn(640, 480, |x, y| {
+            let i = (y * 640 + x) as usize;
+            let (m, d) = (r.depth[i] as f64, depth[i] as f64);
+            if m > 0.0 && d > 0.0 {
+                let e = ((m - d) * 8.0).clamp(-255.0, 255.0);
+                if e < 0.0 { image::Rgb([(-e) as u8, 0, 0]) } else { image::Rgb([0, 0, e as u8]) }
+            } else if m > 0.0 {
+                image::Rgb([0, 255, 0])
+            } else {
+                let g = if d > 0.0 { 60 } else { 0 };
+                image::Rgb([g, g, g])
+            }
+        });
+        img.save(format!("/tmp/diff_{name}.png"))?;
+    }
+    let kin0 = HandModel::new(&HandShape::default())?.kinematics;
+    for start in tracker.initial_poses(&fit.features) {
+        let (levels, _) = tracker.fit_levels_from(&fit.features, &depth, &start, [25, 15, 15]);
+        let tips = |pose: &HandPose| {
+            let f = kin0.forward(pose);
+            (0..5).map(|i| f.fingertips[i].distance(gt[frame].fingertips[i])).sum::<f64>() / 5.0
+        };
+        println!(
+            "init start: translation off by {:?}, rotation off by {:.3} rad, tips {:.1} -> after MLFM {:.2} mm (tips {:.1})",
+            (start.translation() - truth.translation()).to_array().map(|x| x.round()),
+            (start.rotation_vector() - truth.rotation_vector()).length(),
+            tips(&start),
+            tracker.surface_error(&levels[2], samples),
+            tips(&levels[2])
+        );
+    }
+    let offsets = [
+        (glam::DVec3::ZERO, 0.0),
+        (glam::DVec3::X * 10.0, 0.0),
+        (glam::DVec3::Y * 10.0, 0.0),
+        (glam::DVec3::Z * 10.0, 0.0),
+        (glam::DVec3::ZERO, 0.1),
+    ];
+    for (dt, dr) in offsets {
         let mut start = truth;
-        start.set_translation(truth.translation() + glam::DVec3::new(dt, -dt, dt * 0.5));
+        start.set_translation(truth.translation() + dt);
         start.set_rotation_vector(truth.rotation_vector() + glam::DVec3::new(dr, -dr, 0.0));
         let (p, trace) = tracker.fit_polygon_only(&fit.features, &start, 100);
+        let kin = HandModel::new(&HandShape::default())?.kinematics;
+        let tip_error = |pose: &HandPose| {
+            let f = kin.forward(pose);
+            (0..5).map(|i| f.fingertips[i].distance(gt[frame].fingertips[i])).sum::<f64>() / 5.0
+        };
         println!(
-            "from truth + {dt} mm, {dr} rad: {:.2} -> {:.2} mm after {} its, r {:?}",
+            "from truth + {dt} mm, {dr} rad: polygon only {:.2} -> {:.2} mm after {} its, tips {:.1} mm",
             tracker.surface_error(&start, samples),
             tracker.surface_error(&p, samples),
             trace.len(),
-            p.rotation_vector()
+            tip_error(&p)
         );
+        let (levels, _) = tracker.fit_levels_from(&fit.features, &depth, &start, [25, 15, 15]);
+        let e: Vec<String> = levels
+            .iter()
+            .map(|l| format!("{:.2} mm (tips {:.1})", tracker.surface_error(l, samples), tip_error(l)))
+            .collect();
+        println!("   mlfm: {}", e.join(" -> "));
     }
     Ok(())
 }

@@ -8,10 +8,12 @@
 //! - [`keyboard`]: the ANSI QWERTY layout on a plane, key-press detection from fingertip trajectories,
 //!   typed text and its character error rate.
 //! - [`sequence`]: reading and writing the depth-sequence format.
+//! - [`freespace`]: where the depth map sees the desk — the model must not project there.
 //! - [`pipeline`]: whole-sequence tracking (`mlfm track`) and evaluation (`mlfm eval`).
 //! - [`plot`]: minimal PNG line plots.
 //! - [`synth`]: the synthetic typing-sequence generator (a perturbed hand, a forearm, sensor noise).
 
+pub mod freespace;
 pub mod keyboard;
 pub mod pipeline;
 pub mod plot;

@@ -29,13 +29,15 @@
 use std::time::Instant;
 
 use glam::{DMat3, DVec2, DVec3};
-use mlfm_features::{FeatureExtractor, FeatureParams, Features};
+use mlfm_features::{FeatureExtractor, FeatureParams, Features, SurfacePlane};
 use mlfm_kinematics::{DOF_COUNT, Dof, Finger, HandFrames, HandPose, JointLimits, PinholeCamera, Segment};
 use mlfm_models::{
-    HandModel, PosedEllipsoids, SilhouetteParams, SilhouettePoint, SkinQuery, SkinnedMesh, SurfaceHit, TriangleMesh,
+    HandModel, PosedEllipsoids, SilhouetteParams, SilhouettePoint, SkinQuery, SkinnedMesh, SurfaceHit,
     visible_silhouette_into,
 };
 use mlfm_scg::{Bounds, Control, Objective, Scg, ScgParams};
+
+use crate::freespace::FreeSpace;
 
 /// Settings of the [`Tracker`].
 #[derive(Debug, Clone, PartialEq)]
@@ -50,9 +52,15 @@ pub struct TrackerParams {
     pub tip_gate_mm: f64,
     /// Weight of the earlier levels' terms inside a later level.
     pub carry_weight: f64,
+    /// Weight of the free-space term (model outline over pixels that see the desk) in levels 2 and 3.
+    pub free_weight: f64,
+    /// Weight of the model-to-data depth term (visible skin vs the measured depth) in level 3.
+    pub depth_weight: f64,
     /// Temporal prior: mm² per rad² on the joint angles, per mm² on the translation, and mm² per rad²
     /// on the global rotation.
     pub prior: [f64; 3],
+    /// The motion prediction adds this fraction of the last frame-to-frame change.
+    pub velocity_damping: f64,
     /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
     pub lost_error_mm: f64,
     /// Fewer hand pixels than this: no hand in the frame.
@@ -66,12 +74,15 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             features: FeatureParams::default(),
-            iterations: [25, 15, 15],
+            iterations: [25, 30, 60],
             huber_mm: 5.0,
             tip_gate_mm: 40.0,
             carry_weight: 0.3,
+            free_weight: 1.0,
+            depth_weight: 1.0,
             prior: [1.0, 0.0, 2.0],
             lost_error_mm: 8.0,
+            velocity_damping: 0.5,
             min_hand_pixels: 1500,
             whole_contour: false,
         }
@@ -131,6 +142,8 @@ struct Weights {
     tips: f64,
     silhouette: f64,
     surface: f64,
+    free: f64,
+    depth: f64,
 }
 
 /// A measured silhouette pixel paired with a model outline point.
@@ -154,32 +167,28 @@ struct MultiLevel<'a> {
     tip_pairs: Vec<SilPair>,
     sil_pixels: &'a [DVec2],
     sil_pairs: Vec<SilPair>,
+    free_space: &'a FreeSpace,
+    free_pairs: Vec<SilPair>,
     samples: &'a [DVec3],
-    surface_pairs: Vec<(u32, [f64; 3])>,
-    hits: Vec<SurfaceHit>,
-    front: TriangleMesh,
+    /// (vertex, its unit outward normal at pairing time) per sample.
+    surface_pairs: Vec<(u32, DVec3)>,
+    /// The frame's depth and typing surface, for the model-to-data depth term.
+    depth: &'a [u16],
+    plane: Option<SurfacePlane>,
+    above_plane_mm: f64,
+    /// (vertex, measured depth at its pixel) of the skin's visible vertices over the hand.
+    depth_pairs: Vec<(u32, f64)>,
+    zbuffer: Vec<(f32, u32)>,
+    normals: Vec<DVec3>,
+    front_vertices: Vec<DVec3>,
     front_index: Vec<u32>,
+    nearest: Vec<u32>,
     prediction: HandPose,
     prior: [f64; DOF_COUNT],
     frames: HandFrames,
     skinned: SkinnedMesh,
     ellipsoids: PosedEllipsoids,
     outline: Vec<SilhouettePoint>,
-}
-
-/// Barycentric coordinates of `p` (on or near the triangle's plane) in triangle (a, b, c), clamped to
-/// the triangle.
-fn barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
-    let (e0, e1, d) = (b - a, c - a, p - a);
-    let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
-    let (d20, d21) = (d.dot(e0), d.dot(e1));
-    let den = d00 * d11 - d01 * d01;
-    if den.abs() < 1e-18 {
-        return [1.0, 0.0, 0.0];
-    }
-    let v = ((d11 * d20 - d01 * d21) / den).clamp(0.0, 1.0);
-    let w = ((d00 * d21 - d01 * d20) / den).clamp(0.0, 1.0 - v);
-    [1.0 - v - w, v, w]
 }
 
 /// The first segment of a finger (its metacarpal), whose outline is the palm's.
@@ -199,7 +208,7 @@ impl MultiLevel<'_> {
         let mut pose = HandPose::default();
         pose.0.copy_from_slice(x);
         self.model.kinematics.forward_into(&pose, &mut self.frames);
-        if self.weights.surface > 0.0 {
+        if self.weights.surface > 0.0 || self.weights.depth > 0.0 {
             self.model.skin.skin_into(&self.frames, &mut self.skinned);
         }
     }
@@ -213,11 +222,22 @@ impl MultiLevel<'_> {
     /// Re-pairs the fingertips, the silhouette pixels and the surface samples at the current state.
     fn repair(&mut self) {
         let need_outline = (self.weights.tips > 0.0 && !self.tips.is_empty())
-            || (self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty());
+            || (self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty())
+            || self.weights.free > 0.0;
         if need_outline {
             self.model.ellipsoids.pose_into(&self.frames, &mut self.ellipsoids);
-            let params = SilhouetteParams { skip: &[Segment::Palm], ..SilhouetteParams::default() };
-            visible_silhouette_into(&self.ellipsoids, self.camera, &params, &mut self.outline);
+            visible_silhouette_into(&self.ellipsoids, self.camera, &SilhouetteParams::default(), &mut self.outline);
+        }
+        if self.weights.free > 0.0 {
+            // every visible outline point over free space is pulled to the nearest occupied pixel
+            self.free_pairs.clear();
+            for o in &self.outline {
+                if let Some(q) = self.free_space.nearest_occupied(o.pixel) {
+                    let ray =
+                        DVec2::new((q.x - self.camera.cx) / self.camera.fx, (q.y - self.camera.cy) / self.camera.fy);
+                    self.free_pairs.push(SilPair { segment: o.segment, local: o.local, ray, point: None });
+                }
+            }
         }
         let c = self.camera;
         let to_pixel = |q: &DVec2| DVec2::new(q.x * c.fx + c.cx, q.y * c.fy + c.cy);
@@ -236,13 +256,13 @@ impl MultiLevel<'_> {
                     .max_by(|a, b| a.pixel.dot(dir).total_cmp(&b.pixel.dot(dir)));
                 let pair = match best {
                     Some(o) if o.pixel.dot(dir) > c.project(tip).dot(dir) - 15.0 => {
-                        SilPair { segment: o.segment, local: o.local, ray: q.0, point: q.1 }
+                        SilPair { segment: o.segment, local: o.local, ray: q.0, point: None }
                     }
                     _ => SilPair {
                         segment: distal(*finger),
                         local: self.frames.to_local(distal(*finger), tip),
                         ray: q.0,
-                        point: q.1,
+                        point: None,
                     },
                 };
                 self.tip_pairs.push(pair);
@@ -255,6 +275,7 @@ impl MultiLevel<'_> {
                 let best = self
                     .outline
                     .iter()
+                    .filter(|o| o.segment != Segment::Palm)
                     .min_by(|a, b| a.pixel.distance_squared(pixel).total_cmp(&b.pixel.distance_squared(pixel)));
                 if let Some(b) = best {
                     self.sil_pairs.push(SilPair { segment: b.segment, local: b.local, ray: *q, point: None });
@@ -262,36 +283,29 @@ impl MultiLevel<'_> {
             }
         }
         if self.weights.surface > 0.0 && !self.samples.is_empty() {
-            // each sample pairs with the nearest point of the skin surface, kept as barycentric
-            // coordinates on its triangle so it moves with the skin (nearest vertices, the paper's
-            // choice, leave a bias of the vertex spacing and many shallow local minima)
-            // only the surface facing the camera can have produced a depth sample: pairing with the
-            // far side would let a hand displaced along the view direction look as good as the truth
-            let tris = &self.model.skin.rest.triangles;
-            let v = &self.skinned.vertices;
-            let orientation: f64 = tris
-                .iter()
-                .map(|t| v[t[0] as usize].dot(v[t[1] as usize].cross(v[t[2] as usize])))
-                .sum::<f64>()
-                .signum();
-            self.front.triangles.clear();
+            // only the skin facing the camera can have produced a depth sample; each sample pairs with
+            // the nearest such vertex and costs its distance to the vertex's tangent plane (point to
+            // plane: the vertex spacing leaves no bias and the surface can slide under the samples)
+            self.compute_normals();
             self.front_index.clear();
-            for (i, t) in tris.iter().enumerate() {
-                let [a, b, c] = t.map(|k| v[k as usize]);
-                if orientation * (b - a).cross(c - a).dot(a) < 0.0 {
-                    self.front.triangles.push(*t);
-                    self.front_index.push(i as u32);
+            self.front_vertices.clear();
+            for (k, p) in self.skinned.vertices.iter().enumerate() {
+                if self.normals[k].dot(*p) < 0.0 {
+                    self.front_index.push(k as u32);
+                    self.front_vertices.push(*p);
                 }
             }
-            if let Ok(query) = SkinQuery::new(&self.skinned, &self.front) {
-                query.nearest_surface_points(self.samples, &mut self.hits);
+            if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
+                query.nearest_vertices(self.samples, &mut self.nearest);
                 self.surface_pairs.clear();
-                for h in &self.hits {
-                    let original = self.front_index[h.triangle as usize];
-                    let [a, b, c] = tris[original as usize].map(|k| v[k as usize]);
-                    self.surface_pairs.push((original, barycentric(h.point, a, b, c)));
+                for n in &self.nearest {
+                    let k = self.front_index[*n as usize];
+                    self.surface_pairs.push((k, self.normals[k as usize]));
                 }
             }
+        }
+        if self.weights.depth > 0.0 {
+            self.pair_depth();
         }
     }
 
@@ -323,11 +337,72 @@ impl MultiLevel<'_> {
         }
     }
 
-    /// The skin point of a (triangle, barycentric) pair at the current state.
-    fn surface_point(&self, pair: &(u32, [f64; 3])) -> DVec3 {
-        let t = self.model.skin.rest.triangles[pair.0 as usize];
+    /// Unit outward vertex normals of the skinned mesh into `normals`.
+    fn compute_normals(&mut self) {
         let v = &self.skinned.vertices;
-        v[t[0] as usize] * pair.1[0] + v[t[1] as usize] * pair.1[1] + v[t[2] as usize] * pair.1[2]
+        let tris = &self.model.skin.rest.triangles;
+        self.normals.clear();
+        self.normals.resize(v.len(), DVec3::ZERO);
+        for t in tris {
+            let [a, b, c] = t.map(|k| v[k as usize]);
+            let n = (b - a).cross(c - a);
+            for k in t {
+                self.normals[*k as usize] += n;
+            }
+        }
+        // outward: the mesh's orientation from its signed volume
+        let orientation: f64 =
+            tris.iter().map(|t| v[t[0] as usize].dot(v[t[1] as usize].cross(v[t[2] as usize]))).sum::<f64>().signum();
+        for n in &mut self.normals {
+            *n = n.normalize_or_zero() * orientation;
+        }
+    }
+
+    /// Signed distance of a sample to its vertex's tangent plane.
+    fn plane_residual(&self, sample: DVec3, pair: &(u32, DVec3)) -> f64 {
+        pair.1.dot(self.skinned.vertices[pair.0 as usize] - sample)
+    }
+
+    /// Model-to-data depth pairs: the skin's vertices that face the camera and are nearest in their
+    /// 4×4-pixel cell (a coarse z-buffer), over pixels that see the hand (a measurement standing above
+    /// the plane), each with the measured depth there. This is the direction the samples lack: where the
+    /// model is, the measurement must agree.
+    fn pair_depth(&mut self) {
+        const CELL: usize = 8;
+        let c = self.camera;
+        if self.weights.surface <= 0.0 {
+            self.compute_normals();
+        }
+        let v = &self.skinned.vertices;
+        let (gw, gh) = (c.width.div_ceil(CELL), c.height.div_ceil(CELL));
+        self.zbuffer.clear();
+        self.zbuffer.resize(gw * gh, (f32::INFINITY, u32::MAX));
+        for (k, p) in v.iter().enumerate() {
+            if p.z <= 1.0 || self.normals[k].dot(*p) >= 0.0 {
+                continue;
+            }
+            let px = c.project(*p);
+            if px.x < 0.0 || px.y < 0.0 || px.x >= c.width as f64 || px.y >= c.height as f64 {
+                continue;
+            }
+            let cell = (px.y as usize / CELL) * gw + px.x as usize / CELL;
+            if (p.z as f32) < self.zbuffer[cell].0 {
+                self.zbuffer[cell] = (p.z as f32, k as u32);
+            }
+        }
+        self.depth_pairs.clear();
+        let Some(plane) = self.plane else { return };
+        for (z, k) in &self.zbuffer {
+            if *k == u32::MAX {
+                continue;
+            }
+            let px = c.project(v[*k as usize]);
+            let (u, row) = (px.x as usize, px.y as usize);
+            let d = self.depth.get(row * c.width + u).copied().unwrap_or(0) as f64;
+            if d > 0.0 && plane.height(c.unproject(u as f64, row as f64, d)) > self.above_plane_mm && z.is_finite() {
+                self.depth_pairs.push((*k, d));
+            }
+        }
     }
 
     fn prior_value(&self, x: &[f64]) -> f64 {
@@ -346,12 +421,25 @@ impl Objective for MultiLevel<'_> {
         if w.silhouette > 0.0 && !self.sil_pairs.is_empty() {
             total += w.silhouette * self.pairs_value(&self.sil_pairs);
         }
+        if w.depth > 0.0 && !self.depth_pairs.is_empty() {
+            let s: f64 = self
+                .depth_pairs
+                .iter()
+                .map(|(k, d)| self.rho((self.skinned.vertices[*k as usize].z - d).abs()).0)
+                .sum();
+            total += w.depth * s / self.depth_pairs.len() as f64;
+        }
+        if w.free > 0.0 && !self.free_pairs.is_empty() {
+            // normalised by the whole outline: the more of it lies over free space, the higher the cost
+            total += w.free * self.pairs_value(&self.free_pairs) * self.free_pairs.len() as f64
+                / self.outline.len().max(1) as f64;
+        }
         if w.surface > 0.0 && !self.surface_pairs.is_empty() {
             let s: f64 = self
                 .samples
                 .iter()
                 .zip(&self.surface_pairs)
-                .map(|(m, pair)| self.rho(self.surface_point(pair).distance(*m)).0)
+                .map(|(m, pair)| self.rho(self.plane_residual(*m, pair).abs()).0)
                 .sum();
             total += w.surface * s / self.surface_pairs.len() as f64;
         }
@@ -371,16 +459,26 @@ impl Objective for MultiLevel<'_> {
         if w.silhouette > 0.0 && !self.sil_pairs.is_empty() {
             self.pairs_gradient(&self.sil_pairs, w.silhouette, &mut grad);
         }
+        if w.depth > 0.0 && !self.depth_pairs.is_empty() {
+            let scale = w.depth / self.depth_pairs.len() as f64;
+            for (k, d) in &self.depth_pairs {
+                let e = self.skinned.vertices[*k as usize].z - d;
+                let (_, f) = self.rho(e.abs());
+                let r = DVec3::new(0.0, 0.0, e * f * scale);
+                self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, *k as usize, r, &mut grad);
+            }
+        }
+        if w.free > 0.0 && !self.free_pairs.is_empty() {
+            let weight = w.free * self.free_pairs.len() as f64 / self.outline.len().max(1) as f64;
+            self.pairs_gradient(&self.free_pairs, weight, &mut grad);
+        }
         if w.surface > 0.0 && !self.surface_pairs.is_empty() {
             let scale = w.surface / self.surface_pairs.len() as f64;
-            let tris = &self.model.skin.rest.triangles;
             for (m, pair) in self.samples.iter().zip(&self.surface_pairs) {
-                let r = self.surface_point(pair) - *m;
-                let (_, d) = self.rho(r.length());
-                for (v, b) in tris[pair.0 as usize].iter().zip(pair.1) {
-                    let rv = r * (d * scale * b);
-                    self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, *v as usize, rv, &mut grad);
-                }
+                let e = self.plane_residual(*m, pair);
+                let (_, d) = self.rho(e.abs());
+                let r = pair.1 * (e * d * scale);
+                self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, pair.0 as usize, r, &mut grad);
             }
         }
         g.copy_from_slice(&grad);
@@ -460,6 +558,8 @@ pub struct Tracker {
     previous: Option<HandPose>,
     before_previous: Option<HandPose>,
     silhouette_pixels: Vec<DVec2>,
+    free_space: FreeSpace,
+    frame_depth: Vec<u16>,
     scg: Scg,
 }
 
@@ -475,6 +575,8 @@ impl Tracker {
             previous: None,
             before_previous: None,
             silhouette_pixels: Vec::new(),
+            free_space: FreeSpace::default(),
+            frame_depth: Vec::new(),
             scg: Scg::new(DOF_COUNT),
         }
     }
@@ -515,7 +617,7 @@ impl Tracker {
             fit.features = features;
             return Ok(fit);
         }
-        self.prepare(&features);
+        self.prepare(&features, depth);
         let mut ms = [0.0; 3];
         let (pose, error, status, traces) = match self.previous {
             Some(prev) => {
@@ -523,7 +625,7 @@ impl Tracker {
                     Some(pp) => {
                         let mut p = prev;
                         for i in 0..DOF_COUNT {
-                            p.0[i] += 0.5 * (prev.0[i] - pp.0[i]);
+                            p.0[i] += self.params.velocity_damping * (prev.0[i] - pp.0[i]);
                         }
                         self.limits.clamp(&p)
                     }
@@ -531,7 +633,7 @@ impl Tracker {
                 };
                 let (poses, traces) = self.fit_levels(&features, &prediction, &prediction, 1.0, &mut ms);
                 let pose = poses[2];
-                let error = self.surface_error(&pose, &features.samples);
+                let error = self.fit_score(&pose, &features);
                 if error > self.params.lost_error_mm {
                     let (p2, e2, t2) = self.initialise(&features, &mut ms);
                     if e2 < error {
@@ -594,9 +696,21 @@ impl Tracker {
         ms: &mut [f64; 3],
     ) -> ([HandPose; 3], [Vec<f64>; 3]) {
         let levels = [
-            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0 },
-            Weights { tips: self.params.carry_weight, silhouette: 1.0, surface: 0.0 },
-            Weights { tips: self.params.carry_weight, silhouette: self.params.carry_weight, surface: 1.0 },
+            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 0.0 },
+            Weights {
+                tips: self.params.carry_weight,
+                silhouette: 1.0,
+                surface: 0.0,
+                free: self.params.free_weight,
+                depth: 0.0,
+            },
+            Weights {
+                tips: self.params.carry_weight,
+                silhouette: self.params.carry_weight,
+                surface: 1.0,
+                free: self.params.free_weight,
+                depth: self.params.depth_weight,
+            },
         ];
         let mut x = self.limits.clamp(start).0;
         let mut traces: [Vec<f64>; 3] = Default::default();
@@ -604,13 +718,26 @@ impl Tracker {
         let tips = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm);
         let mut poses = [HandPose(x); 3];
         for (level, weights) in levels.iter().enumerate() {
-            let t = Instant::now();
+            let started = Instant::now();
+            // level 1 moves the hand rigidly: five image points cannot say how 20 finger joints bend
+            // (a free fit reaches them with any posture, often unbent and too high); level 3 first
+            // rigidly (a wide basin), then everything
             let iterations = self.params.iterations[level];
-            let (pose, trace) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, iterations);
-            x = pose.0;
+            let mut trace = Vec::new();
+            if level != 1 {
+                let (pose, t) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, iterations, true);
+                x = pose.0;
+                trace = t;
+            }
+            if level != 0 {
+                let (pose, t) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, iterations, false);
+                trace.extend(t);
+                x = pose.0;
+            }
+            let pose = HandPose(x);
             poses[level] = pose;
             traces[level] = trace;
-            ms[level] += t.elapsed().as_secs_f64() * 1e3;
+            ms[level] += started.elapsed().as_secs_f64() * 1e3;
         }
         (poses, traces)
     }
@@ -626,6 +753,7 @@ impl Tracker {
         prior_scale: f64,
         weights: Weights,
         iterations: usize,
+        rigid: bool,
     ) -> (HandPose, Vec<f64>) {
         let [w_angle, w_translation, w_rotation] = self.params.prior;
         let mut prior = [w_angle * prior_scale; DOF_COUNT];
@@ -642,11 +770,19 @@ impl Tracker {
             tip_pairs: Vec::new(),
             sil_pixels: &self.silhouette_pixels,
             sil_pairs: Vec::new(),
+            free_space: &self.free_space,
+            free_pairs: Vec::new(),
             samples: &features.samples,
             surface_pairs: Vec::new(),
-            hits: Vec::new(),
-            front: TriangleMesh::default(),
+            depth: &self.frame_depth,
+            plane: features.plane,
+            above_plane_mm: self.params.features.segment.above_plane_mm,
+            depth_pairs: Vec::new(),
+            zbuffer: Vec::new(),
+            normals: Vec::new(),
+            front_vertices: Vec::new(),
             front_index: Vec::new(),
+            nearest: Vec::new(),
             prediction: *prediction,
             prior,
             frames: HandFrames::default(),
@@ -657,7 +793,13 @@ impl Tracker {
         let mut x = *x0;
         objective.set(&x);
         objective.repair();
-        let Ok(bounds) = Bounds::new(self.limits.lower.to_vec(), self.limits.upper.to_vec()) else {
+        // a rigid stage moves only the global pose: the fingers are boxed at their current angles
+        let (mut lower, mut upper) = (self.limits.lower, self.limits.upper);
+        if rigid {
+            lower[6..].copy_from_slice(&x[6..]);
+            upper[6..].copy_from_slice(&x[6..]);
+        }
+        let Ok(bounds) = Bounds::new(lower.to_vec(), upper.to_vec()) else {
             return (HandPose(x), Vec::new());
         };
         let params = ScgParams { max_iterations: iterations, gradient_tolerance: 1e-7, ..ScgParams::default() };
@@ -684,13 +826,17 @@ impl Tracker {
         for start in self.initial_poses(features) {
             let mut pose = start;
             let mut traces = Default::default();
-            // two passes: the second pairs fingertips from a pose already near
-            for _ in 0..2 {
+            // two passes: the first pairs fingertips with a wide gate (the start can be a few
+            // centimetres off), the second with the tracking gate from a pose already near
+            let gate = self.params.tip_gate_mm;
+            for pass in 0..2 {
+                self.params.tip_gate_mm = if pass == 0 { 4.0 * gate } else { gate };
                 let (p, t) = self.fit_levels(features, &pose, &pose, 0.1, ms);
                 pose = p[2];
                 traces = t;
             }
-            let error = self.surface_error(&pose, &features.samples);
+            self.params.tip_gate_mm = gate;
+            let error = self.fit_score(&pose, features);
             if best.as_ref().is_none_or(|b| error < b.1) {
                 best = Some((pose, error, traces));
             }
@@ -698,7 +844,17 @@ impl Tracker {
         best.unwrap_or((HandPose::default(), f64::INFINITY, Default::default()))
     }
 
-    fn initial_poses(&self, features: &Features) -> Vec<HandPose> {
+    /// How well a fitted pose explains the frame (mm, lower is better): the samples' mean distance to
+    /// the skin plus 2 mm for every measured fingertip no model fingertip comes near (a hand turned
+    /// the wrong way round can cover the samples well, not the tips).
+    pub fn fit_score(&self, pose: &HandPose, features: &Features) -> f64 {
+        let model_tips = self.model.kinematics.forward(pose).fingertips;
+        let paired = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm).len();
+        self.surface_error(pose, &features.samples) + 2.0 * features.fingertips.len().saturating_sub(paired) as f64
+    }
+
+    /// The candidate starting poses of an initialisation (see the module documentation).
+    pub fn initial_poses(&self, features: &Features) -> Vec<HandPose> {
         let samples = &features.samples;
         let n = samples.len().max(1) as f64;
         let centroid = samples.iter().copied().sum::<DVec3>() / n;
@@ -750,7 +906,10 @@ impl Tracker {
         }
         posture[Dof::ThumbMcpFlexion] = 0.2;
         let mut out = Vec::new();
-        for (yaw, flip) in [(0.0, false), (-20f64, false), (20.0, false), (0.0, true)] {
+        // the reversed axis only when no fingertip tells the direction
+        let flips: &[bool] = if tips.is_empty() { &[false, true] } else { &[false] };
+        let starts = [(0.0, false), (-20f64, false), (20.0, false), (0.0, true)];
+        for (yaw, flip) in starts.into_iter().filter(|(_, f)| flips.contains(f)) {
             let fwd0 = if flip { -axis } else { axis };
             let fwd = DMat3::from_axis_angle(up, yaw.to_radians()) * fwd0;
             let z = -up;
@@ -773,8 +932,8 @@ impl Tracker {
         start: &HandPose,
         iterations: usize,
     ) -> (HandPose, Vec<f64>) {
-        let weights = Weights { tips: 0.0, silhouette: 0.0, surface: 1.0 };
-        self.fit(features, &[], &start.0, start, 1.0, weights, iterations)
+        let weights = Weights { tips: 0.0, silhouette: 0.0, surface: 1.0, free: 0.0, depth: 0.0 };
+        self.fit(features, &[], &start.0, start, 1.0, weights, iterations, false)
     }
 
     /// Fits the three levels from `start` (prior toward `start`) with the given iterations; returns the
@@ -782,20 +941,29 @@ impl Tracker {
     pub fn fit_levels_from(
         &mut self,
         features: &Features,
+        depth: &[u16],
         start: &HandPose,
         iterations: [usize; 3],
     ) -> ([HandPose; 3], [Vec<f64>; 3]) {
         let saved = self.params.iterations;
         self.params.iterations = iterations;
-        self.prepare(features);
+        self.prepare(features, depth);
         let mut ms = [0.0; 3];
         let out = self.fit_levels(features, start, start, 1.0, &mut ms);
         self.params.iterations = saved;
         out
     }
 
-    /// The frame's silhouette pixels as normalised image coordinates.
-    fn prepare(&mut self, features: &Features) {
+    /// The frame's silhouette pixels as normalised image coordinates, and its free-space map.
+    fn prepare(&mut self, features: &Features, depth: &[u16]) {
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        for (u, v) in &features.contour {
+            (x0, y0, x1, y1) = (x0.min(*u as usize), y0.min(*v as usize), x1.max(*u as usize), y1.max(*v as usize));
+        }
+        self.frame_depth.clear();
+        self.frame_depth.extend_from_slice(depth);
+        let above = self.params.features.segment.above_plane_mm;
+        self.free_space.compute(depth, &self.camera, features.plane, above, (x0, y0, x1, y1), 60);
         let c = &self.camera;
         self.silhouette_pixels.clear();
         if self.params.whole_contour {
@@ -833,16 +1001,18 @@ mod tests {
         let model = HandModel::new(&HandShape::default()).unwrap();
         let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
         let features = tracker.extractor.extract(&depth, &synth.camera).unwrap();
-        tracker.prepare(&features);
+        tracker.prepare(&features, &depth);
         let mut pose = synth.poses[5];
         pose.0[13] += 0.1;
         pose.0[4] += 0.05;
         let model_tips = tracker.model.kinematics.forward(&pose).fingertips;
         let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0);
         for weights in [
-            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0 },
-            Weights { tips: 0.0, silhouette: 1.0, surface: 0.0 },
-            Weights { tips: 0.0, silhouette: 0.0, surface: 1.0 },
+            Weights { tips: 1.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 0.0 },
+            Weights { tips: 0.0, silhouette: 1.0, surface: 0.0, free: 0.0, depth: 0.0 },
+            Weights { tips: 0.0, silhouette: 0.0, surface: 1.0, free: 0.0, depth: 0.0 },
+            Weights { tips: 0.0, silhouette: 0.0, surface: 0.0, free: 1.0, depth: 0.0 },
+            Weights { tips: 0.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 1.0 },
         ] {
             let mut o = MultiLevel {
                 model: &tracker.model,
@@ -853,11 +1023,19 @@ mod tests {
                 tip_pairs: Vec::new(),
                 sil_pixels: &tracker.silhouette_pixels,
                 sil_pairs: Vec::new(),
+                free_space: &tracker.free_space,
+                free_pairs: Vec::new(),
                 samples: &features.samples,
                 surface_pairs: Vec::new(),
-                hits: Vec::new(),
-                front: TriangleMesh::default(),
+                depth: &tracker.frame_depth,
+                plane: features.plane,
+                above_plane_mm: 5.0,
+                depth_pairs: Vec::new(),
+                zbuffer: Vec::new(),
+                normals: Vec::new(),
+                front_vertices: Vec::new(),
                 front_index: Vec::new(),
+                nearest: Vec::new(),
                 prediction: pose,
                 prior: [1.0; DOF_COUNT],
                 frames: HandFrames::default(),
