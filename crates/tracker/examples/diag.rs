@@ -14,8 +14,26 @@ fn main() -> anyhow::Result<()> {
     let gt = read_groundtruth(&Path::new(&dir).join("groundtruth.jsonl"))?;
     let model = HandModel::new(&HandShape::default())?;
     let mut tracker = Tracker::new(model, seq.camera, TrackerParams::default());
+    // with a third argument, track from `from` up to `frame` first (the state the frame is seen in)
+    let from: Option<usize> = std::env::args().nth(3).and_then(|s| s.parse().ok());
+    if let Some(from) = from {
+        for n in from..frame {
+            let fit = tracker.track(&seq.read_depth(n)?)?;
+            let tips = fit.features.fingertips.len();
+            let score = fit.pose.map(|p| tracker.fit_score(&p, &fit.features));
+            println!("frame {n}: {:?} E3D {:?} score {:?} tips {tips}", fit.status, fit.error_mm, score);
+        }
+    }
     let depth = seq.read_depth(frame)?;
     let fit = tracker.track(&depth)?;
+    println!(
+        "frame {frame}: {:?} E3D {:?} score {:?} tips {} labels {:?}",
+        fit.status,
+        fit.error_mm,
+        fit.pose.map(|p| tracker.fit_score(&p, &fit.features)),
+        fit.features.fingertips.len(),
+        fit.features.fingertips.iter().map(|t| t.label.map(|l| l.name())).collect::<Vec<_>>()
+    );
     let truth = HandPose::try_from_slice(gt[frame].pose.as_deref().unwrap_or(&[]))?;
     let samples = &fit.features.samples;
     println!(

@@ -12,8 +12,9 @@
 //! bottom, and the forearm leaves through the bottom border.
 //!
 //! **Motion** (`kind = typing`): the right hand types the whole layout (finger per column, the left half
-//! mirrored, space with the thumb; [`crate::finger_for_key`]). Per key, 150–300 ms (seeded): the hand
-//! glides so the chosen finger's contact point lies on the key centre, the finger flexes (MCP, PIP, DIP
+//! mirrored, space with the thumb; [`crate::finger_for_key`]). Per key, 150–300 ms (seeded), longer
+//! when the hand has far to go (it glides at 0.6 m/s at most): the hand moves so the chosen finger's
+//! contact point lies on the key centre, the finger flexes (MCP, PIP, DIP
 //! together; the wrist lowers only if the joint limits do not reach) until its tip touches the surface,
 //! holds, lifts; the neighbouring fingers flex a quarter as much in sympathy. The hand hovers with the
 //! lowest fingertip 12 mm above the keys, with a 1 mm tremor.
@@ -347,20 +348,33 @@ impl Planner<'_> {
         self.limits.clamp(&p)
     }
 
-    /// Press amount and extra wrist lowering for `finger`'s tip to touch the desk.
+    /// Press amount and extra wrist lowering for `finger`'s tip to touch the desk. The tip's height
+    /// is not monotonic in the amount (a finger curled past vertical swings its tip back up): the
+    /// first amount that reaches the desk, scanning up from 0 and then bisecting; when none does, the
+    /// amount of the lowest tip and the wrist lowered by the rest.
     fn contact(&self, base: &HandPose, finger: Finger) -> (f64, f64) {
         let tip_height =
             |a: f64| self.height(self.hand.kinematics.forward(&self.pressed(base, finger, a)).fingertip(finger));
-        let max = 1.6;
-        if tip_height(max) > 0.0 {
-            return (max, tip_height(max));
+        let (step, max) = (0.05, 1.6);
+        let (mut lowest, mut lowest_at) = (tip_height(0.0), 0.0);
+        let mut a = 0.0;
+        while a < max {
+            let next = a + step;
+            let h = tip_height(next);
+            if h <= 0.0 {
+                let (mut lo, mut hi) = (a, next);
+                for _ in 0..30 {
+                    let mid = 0.5 * (lo + hi);
+                    if tip_height(mid) > 0.0 { lo = mid } else { hi = mid }
+                }
+                return (hi, 0.0);
+            }
+            if h < lowest {
+                (lowest, lowest_at) = (h, next);
+            }
+            a = next;
         }
-        let (mut lo, mut hi) = (0.0, max);
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if tip_height(mid) > 0.0 { lo = mid } else { hi = mid }
-        }
-        (hi, 0.0)
+        (lowest_at, lowest)
     }
 
     /// The pose with `finger` pressed by the fraction `s` of its contact, the contact point over `key`.
@@ -430,7 +444,16 @@ impl Planner<'_> {
                     let down = (0.45 * n as f64).ceil() as usize;
                     let hold = ((0.15 * n as f64).round() as usize).max(1);
                     let up = n.saturating_sub(down + hold).max(1);
-                    let start_pose = current;
+                    // a long way to the next key takes longer: the hand glides there first at 0.6 m/s
+                    // at most (the press itself moves it the last bit)
+                    let hover = self.key_pose(&posture, finger, key, 0.0, contact);
+                    let distance = (hover.translation() - current.translation()).length();
+                    let glide = ((distance / (600.0 / fps)).ceil() as usize).saturating_sub(down);
+                    for i in 0..glide {
+                        let m = smoothstep((i + 1) as f64 / (glide + 1) as f64);
+                        self.poses.push(blend(&current, &hover, m));
+                    }
+                    let start_pose = *self.poses.last().unwrap_or(&current);
                     let first = self.poses.len();
                     for i in 0..down {
                         let s = smoothstep((i + 1) as f64 / down as f64);

@@ -74,7 +74,7 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             features: FeatureParams::default(),
-            iterations: [25, 30, 60],
+            iterations: [25, 15, 20],
             huber_mm: 5.0,
             tip_gate_mm: 40.0,
             carry_weight: 0.3,
@@ -485,6 +485,63 @@ impl Objective for MultiLevel<'_> {
     }
 }
 
+/// An objective over variables scaled by `scale` (y = x ⊙ scale).
+struct Scaled<'a> {
+    inner: MultiLevel<'a>,
+    scale: [f64; DOF_COUNT],
+    x: [f64; DOF_COUNT],
+}
+
+impl Scaled<'_> {
+    fn unscale(&mut self, y: &[f64]) -> [f64; DOF_COUNT] {
+        for i in 0..DOF_COUNT {
+            self.x[i] = y[i] / self.scale[i];
+        }
+        self.x
+    }
+}
+
+impl Objective for Scaled<'_> {
+    fn value(&mut self, y: &[f64]) -> f64 {
+        let x = self.unscale(y);
+        self.inner.value(&x)
+    }
+
+    fn gradient(&mut self, y: &[f64], g: &mut [f64]) {
+        let x = self.unscale(y);
+        self.inner.gradient(&x, g);
+        for i in 0..DOF_COUNT {
+            g[i] /= self.scale[i];
+        }
+    }
+}
+
+/// Lever arms (mm of fingertip motion per radian) of every DoF of a hand, 1 for the translation.
+fn lever_arms(shape: &mlfm_kinematics::HandShape) -> [f64; DOF_COUNT] {
+    use mlfm_kinematics::Bone;
+    let len = |f: Finger, b: Bone| shape.bone_length(f, b).unwrap_or(0.0);
+    let mut s = [1.0; DOF_COUNT];
+    for r in &mut s[3..6] {
+        *r = 0.5 * shape.hand_length_mm;
+    }
+    let thumb = Finger::Thumb;
+    let (tm, tp, td) = (len(thumb, Bone::Metacarpal), len(thumb, Bone::Proximal), len(thumb, Bone::Distal));
+    s[6] = tm + tp + td;
+    s[7] = 0.5 * (tp + td);
+    s[8] = tp + td;
+    s[9] = td;
+    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        let d = f.first_dof();
+        let (p, m, t) = (len(f, Bone::Proximal), len(f, Bone::Middle), len(f, Bone::Distal));
+        s[d] = 10.0; // twist about the finger's own axis moves its surface little
+        s[d + 1] = p + m + t;
+        s[d + 2] = p + m + t;
+        s[d + 3] = m + t;
+        s[d + 4] = t;
+    }
+    s.map(|v| v.max(1.0))
+}
+
 /// The fingertip pairing, in the image (contour tips have no reliable depth): labelled tips by label;
 /// otherwise the assignment of measured tips to model fingers of least total lateral distance (mm at
 /// the model tip's depth; every injective one is tried, at most 7 × 5), pairs beyond the gate dropped.
@@ -560,12 +617,14 @@ pub struct Tracker {
     silhouette_pixels: Vec<DVec2>,
     free_space: FreeSpace,
     frame_depth: Vec<u16>,
+    scale: [f64; DOF_COUNT],
     scg: Scg,
 }
 
 impl Tracker {
     /// A tracker for this model and camera.
     pub fn new(model: HandModel, camera: PinholeCamera, params: TrackerParams) -> Tracker {
+        let scale = lever_arms(model.kinematics.shape());
         Tracker {
             extractor: FeatureExtractor::new(params.features.clone()),
             model,
@@ -577,6 +636,7 @@ impl Tracker {
             silhouette_pixels: Vec::new(),
             free_space: FreeSpace::default(),
             frame_depth: Vec::new(),
+            scale,
             scg: Scg::new(DOF_COUNT),
         }
     }
@@ -790,7 +850,7 @@ impl Tracker {
             ellipsoids: PosedEllipsoids::default(),
             outline: Vec::new(),
         };
-        let mut x = *x0;
+        let x = *x0;
         objective.set(&x);
         objective.repair();
         // a rigid stage moves only the global pose: the fingers are boxed at their current angles
@@ -799,20 +859,23 @@ impl Tracker {
             lower[6..].copy_from_slice(&x[6..]);
             upper[6..].copy_from_slice(&x[6..]);
         }
-        let Ok(bounds) = Bounds::new(lower.to_vec(), upper.to_vec()) else {
+        // SCG runs on variables scaled to millimetres of motion (angle × lever arm): conjugate
+        // directions on mm and radians mixed converge many times slower
+        let scale = self.scale;
+        let scaled = |v: &[f64; DOF_COUNT]| std::array::from_fn::<f64, DOF_COUNT, _>(|i| v[i] * scale[i]);
+        let Ok(bounds) = Bounds::new(scaled(&lower).to_vec(), scaled(&upper).to_vec()) else {
             return (HandPose(x), Vec::new());
         };
         let params = ScgParams { max_iterations: iterations, gradient_tolerance: 1e-7, ..ScgParams::default() };
-        let repairs = true;
-        let result = self.scg.minimize_with_callback(&mut objective, &mut x, Some(&bounds), &params, |state, o| {
-            if repairs {
-                o.set(state.x);
-                o.repair();
-                Control::ObjectiveChanged
-            } else {
-                Control::Continue
-            }
+        let mut y = scaled(&x);
+        let mut wrapped = Scaled { inner: objective, scale, x: [0.0; DOF_COUNT] };
+        let result = self.scg.minimize_with_callback(&mut wrapped, &mut y, Some(&bounds), &params, |state, o| {
+            let x = o.unscale(state.x);
+            o.inner.set(&x);
+            o.inner.repair();
+            Control::ObjectiveChanged
         });
+        let x: [f64; DOF_COUNT] = std::array::from_fn(|i| y[i] / scale[i]);
         let trace = result.map(|r| r.trace).unwrap_or_default();
         let mut pose = HandPose(x);
         self.limits.clamp_in_place(&mut pose);
