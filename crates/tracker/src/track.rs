@@ -494,8 +494,8 @@ struct Scaled<'a> {
 
 impl Scaled<'_> {
     fn unscale(&mut self, y: &[f64]) -> [f64; DOF_COUNT] {
-        for i in 0..DOF_COUNT {
-            self.x[i] = y[i] / self.scale[i];
+        for ((x, y), s) in self.x.iter_mut().zip(y).zip(&self.scale) {
+            *x = y / s;
         }
         self.x
     }
@@ -510,8 +510,8 @@ impl Objective for Scaled<'_> {
     fn gradient(&mut self, y: &[f64], g: &mut [f64]) {
         let x = self.unscale(y);
         self.inner.gradient(&x, g);
-        for i in 0..DOF_COUNT {
-            g[i] /= self.scale[i];
+        for (g, s) in g.iter_mut().zip(&self.scale) {
+            *g /= s;
         }
     }
 }
