@@ -1,8 +1,10 @@
 //! Developer tasks for mlfm (`cargo xtask <task>`): synthetic sequences, regression runs, benchmarks.
 
-use std::path::PathBuf;
+mod suite;
 
-use anyhow::{Result, bail};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use mlfm_tracker::synth::{MotionKind, Synth, SynthParams};
 
@@ -39,6 +41,21 @@ enum Task {
         #[arg(long, default_value = "typing")]
         kind: String,
     },
+    /// Generate the fixed suite (target/mlfm-suite), track it, compare with xtask/baseline.jsonl.
+    Regress {
+        /// Rewrite the baseline with this run's figures.
+        #[arg(long)]
+        update: bool,
+    },
+    /// Per-stage and end-to-end median milliseconds on the suite, as JSON lines.
+    Bench,
+    /// The Fig. 11 analog: fingertip error against SCG iterations, MLFM and the polygon level alone
+    /// from the same starts, as docs/img/convergence.png.
+    Figures {
+        /// Where to write the picture.
+        #[arg(long, default_value = "docs/img/convergence.png")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> std::process::ExitCode {
@@ -53,6 +70,9 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.task {
+        Task::Regress { update } => regress(update),
+        Task::Bench => bench(),
+        Task::Figures { out } => figures(&out),
         Task::Synth { text, out, seed, noise, hand_scale, ranging, kind } => {
             let Some(kind) = MotionKind::parse(&kind) else {
                 bail!("--kind must be typing, static, wave or occlusion, got {kind:?}");
@@ -83,4 +103,114 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
     }
+}
+
+const BASELINE: &str = "xtask/baseline.jsonl";
+
+fn regress(update: bool) -> Result<()> {
+    let dir = suite::work_dir();
+    let t = std::time::Instant::now();
+    let outcomes = suite::run(&dir, |line| println!("{line}"))?;
+    if update {
+        std::fs::write(BASELINE, suite::baseline_lines(&outcomes).join("\n") + "\n")
+            .with_context(|| format!("{BASELINE}: cannot write"))?;
+        println!(
+            "regress: baseline {BASELINE} rewritten ({} cases, {:.0} s)",
+            outcomes.len(),
+            t.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
+    let regressions = suite::compare(&outcomes, Path::new(BASELINE))?;
+    if regressions.is_empty() {
+        println!(
+            "regress: {} cases, no regression against {BASELINE} ({:.0} s)",
+            outcomes.len(),
+            t.elapsed().as_secs_f64()
+        );
+        Ok(())
+    } else {
+        for r in &regressions {
+            eprintln!("regression: {r}");
+        }
+        bail!("{} regressions against {BASELINE}", regressions.len())
+    }
+}
+
+fn bench() -> Result<()> {
+    let outcomes = suite::run(&suite::work_dir(), |_| {})?;
+    for o in &outcomes {
+        let stages: serde_json::Map<String, serde_json::Value> = o
+            .summary
+            .stage_median_ms
+            .iter()
+            .map(|(k, v)| (k.to_string(), serde_json::json!((v * 1000.0).round() / 1000.0)))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"case": o.name, "threads": 1, "frames": o.summary.frames, "median_ms": stages,
+                "fps": (o.summary.frames as f64 / o.summary.seconds * 10.0).round() / 10.0})
+        );
+    }
+    Ok(())
+}
+
+/// Fingertip error (mean of five, mm) of the tracker's model at `pose` against the truth.
+fn tip_error(model: &mlfm_models::HandModel, pose: &mlfm_kinematics::HandPose, truth: &[glam::DVec3; 5]) -> f64 {
+    let frames = model.kinematics.forward(pose);
+    (0..5).map(|f| frames.fingertips[f].distance(truth[f])).sum::<f64>() / 5.0
+}
+
+fn figures(out: &Path) -> Result<()> {
+    use mlfm_tracker::plot::{LinePlot, Series};
+    use mlfm_tracker::{Tracker, TrackerParams};
+    let params = SynthParams { text: "hello world".into(), seed: 1, ..SynthParams::default() };
+    let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
+    let model = mlfm_models::HandModel::new(&mlfm_kinematics::HandShape::default())?;
+    let mut tracker = Tracker::new(model.clone(), synth.camera, TrackerParams::default());
+    let budgets = [4usize, 8, 12, 16, 24, 32, 48, 64];
+    let (mut mlfm, mut single) = (vec![0.0; budgets.len()], vec![0.0; budgets.len()]);
+    let mut clean = mlfm_models::DepthImage::default();
+    let frames: Vec<usize> = (12..synth.len()).step_by(6).collect();
+    for &i in &frames {
+        let depth = synth.render_frame(i, &mut clean);
+        let features = tracker.track(&depth)?.features;
+        // the same start for both: the true pose 100 ms earlier (a tracking step's worth of motion)
+        let start = synth.poses[i - 3];
+        let truth = synth.frames(i).fingertips;
+        for (b, k) in budgets.iter().enumerate() {
+            let q = (k / 4).max(1);
+            let (levels, _) = tracker.fit_levels_from(&features, &depth, &start, [q, q, q]);
+            mlfm[b] += tip_error(&model, &levels[2], &truth) / frames.len() as f64;
+            let (pose, _) = tracker.fit_polygon_only(&features, &start, *k);
+            single[b] += tip_error(&model, &pose, &truth) / frames.len() as f64;
+        }
+    }
+    for (b, k) in budgets.iter().enumerate() {
+        println!(
+            "{{\"iterations\": {k}, \"mlfm_fingertip_mm\": {:.3}, \"polygon_only_fingertip_mm\": {:.3}}}",
+            mlfm[b], single[b]
+        );
+    }
+    let max = mlfm.iter().chain(&single).cloned().fold(0.0, f64::max).ceil().max(1.0);
+    let plot = LinePlot {
+        x_range: (0.0, 64.0),
+        y_range: (0.0, max),
+        x_ticks: vec![0.0, 16.0, 32.0, 48.0, 64.0],
+        y_ticks: (0..=5).map(|t| (t as f64 * max / 5.0).round()).collect(),
+        series: vec![
+            Series { points: budgets.iter().zip(&mlfm).map(|(k, e)| (*k as f64, *e)).collect(), color: [200, 40, 40] },
+            Series {
+                points: budgets.iter().zip(&single).map(|(k, e)| (*k as f64, *e)).collect(),
+                color: [40, 80, 200],
+            },
+        ],
+    };
+    plot.render(640, 400).save(out).with_context(|| format!("{}: cannot write", out.display()))?;
+    println!(
+        "wrote {} (red: MLFM, blue: polygon level alone; x: SCG iterations, y: mean fingertip error mm, {} frames)",
+        out.display(),
+        frames.len()
+    );
+    Ok(())
 }

@@ -65,6 +65,8 @@ pub struct TrackSummary {
     pub seconds: f64,
     /// Whether the keyboard was estimated (no keyboard.json).
     pub keyboard_estimated: bool,
+    /// The hand length the model was built with (given or estimated, mm).
+    pub hand_length_mm: f64,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -73,6 +75,61 @@ fn median(v: &mut [f64]) -> f64 {
     }
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
+}
+
+/// The default hand (189 × 84 mm) scaled to a hand length.
+pub fn hand_shape(side: Side, hand_length_mm: f64) -> Result<HandShape> {
+    Ok(HandShape::from_dimensions(side, hand_length_mm, hand_length_mm * 84.0 / 189.0)?)
+}
+
+/// Estimates the hand's length from the first frames: models of 0.85–1.15× the default length are
+/// each tracked over up to `FRAMES` frames that show a hand, and the length whose fits explain the
+/// frames best (least mean [`Tracker::fit_score`]) wins; then once more at ±2.5 % around it. Returns
+/// the length and every (length, score) tried.
+pub fn estimate_hand_length(
+    frames: &[Vec<u16>],
+    camera: &PinholeCamera,
+    options: &TrackOptions,
+) -> Result<(f64, Vec<(f64, f64)>)> {
+    const FRAMES: usize = 4;
+    let mut tried: Vec<(f64, f64)> = Vec::new();
+    let mut score_of = |length: f64| -> Result<f64> {
+        let model = HandModel::new(&hand_shape(options.side, length)?)?;
+        let mut tracker = Tracker::new(model, *camera, options.params.clone());
+        let (mut total, mut used) = (0.0, 0);
+        for depth in frames {
+            let Ok(fit) = tracker.track(depth) else { continue };
+            let Some(pose) = fit.pose else { continue };
+            total += tracker.fit_score(&pose, &fit.features);
+            used += 1;
+            if used == FRAMES {
+                break;
+            }
+        }
+        let score = if used == 0 { f64::INFINITY } else { total / used as f64 };
+        tried.push((length, score));
+        Ok(score)
+    };
+    let mut best = (189.0, f64::INFINITY);
+    for factor in [0.85, 0.925, 1.0, 1.075, 1.15] {
+        let l = 189.0 * factor;
+        let s = score_of(l)?;
+        if s < best.1 {
+            best = (l, s);
+        }
+    }
+    if best.1.is_finite() {
+        for factor in [-0.035, 0.035] {
+            let l = best.0 * (1.0 + factor);
+            let s = score_of(l)?;
+            if s < best.1 {
+                best = (l, s);
+            }
+        }
+    } else {
+        best.0 = 189.0;
+    }
+    Ok((best.0, tried))
 }
 
 /// A keyboard placed under the hand's rest position when the sequence has none: on the fitted typing
@@ -109,12 +166,19 @@ pub fn track_sequence(
 ) -> Result<TrackSummary> {
     let seq = Sequence::open(seq_dir)?;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    let shape = HandShape::from_dimensions(
-        options.side,
-        options.hand_length_mm.unwrap_or(189.0),
-        options.hand_length_mm.map_or(84.0, |l| l * 84.0 / 189.0),
-    )?;
-    let model = HandModel::new(&shape)?;
+    let hand_length_mm = match options.hand_length_mm {
+        Some(l) => l,
+        None => {
+            let mut frames = Vec::new();
+            for n in seq.frames.iter().take(40) {
+                if let Ok(depth) = seq.read_depth(*n) {
+                    frames.push(depth);
+                }
+            }
+            estimate_hand_length(&frames, &seq.camera, options)?.0
+        }
+    };
+    let model = HandModel::new(&hand_shape(options.side, hand_length_mm)?)?;
     let mut tracker = Tracker::new(model, seq.camera, options.params.clone());
     let last = *seq.frames.last().unwrap_or(&0);
     let mut summary = TrackSummary { keyboard_estimated: seq.keyboard.is_none(), ..TrackSummary::default() };
@@ -197,6 +261,7 @@ pub fn track_sequence(
         progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
     }
     summary.recoveries = initialised.saturating_sub(1);
+    summary.hand_length_mm = hand_length_mm;
     summary.mean_error_mm = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
     summary.median_ms = median(&mut totals);
     summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]

@@ -282,6 +282,11 @@ fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: 
         stages.join(", "),
         if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
     );
+    println!(
+        "hand length {:.0} mm ({})",
+        summary.hand_length_mm,
+        if hand_length.is_some() { "given" } else { "estimated from the first frames" }
+    );
     println!("typed: {:?}", summary.text);
     println!("wrote {}", out.display());
     Ok(())

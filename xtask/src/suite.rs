@@ -1,0 +1,121 @@
+//! The regression suite: fixed synthetic sequences, the tracker on each, figures against a committed
+//! baseline (`xtask/baseline.jsonl`), and per-stage timing.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use mlfm_tracker::pipeline::{Evaluation, TrackOptions, TrackSummary, evaluate, track_sequence};
+use mlfm_tracker::synth::{MotionKind, Synth, SynthParams};
+
+/// One sequence of the suite.
+pub(crate) struct Case {
+    pub(crate) name: &'static str,
+    pub(crate) params: SynthParams,
+}
+
+/// The fixed suite: typing with noise 1 and 2, hands 0.9× and 1.1×, a hand that leaves and returns.
+pub(crate) fn cases() -> Vec<Case> {
+    let typing = |text: &str, seed, noise, hand_scale, kind| SynthParams {
+        text: text.into(),
+        seed,
+        noise,
+        hand_scale,
+        kind,
+        ..SynthParams::default()
+    };
+    vec![
+        Case { name: "hello-noise1", params: typing("hello world", 1, 1, 1.0, MotionKind::Typing) },
+        Case { name: "fox-noise2", params: typing("the quick brown fox", 2, 2, 1.0, MotionKind::Typing) },
+        Case { name: "small-hand", params: typing("jumps over", 3, 1, 0.9, MotionKind::Typing) },
+        Case { name: "large-hand", params: typing("the lazy dog", 4, 1, 1.1, MotionKind::Typing) },
+        Case { name: "leaves-and-returns", params: typing("typing", 5, 1, 1.0, MotionKind::Occlusion) },
+    ]
+}
+
+/// What a case measured.
+pub(crate) struct Outcome {
+    pub(crate) name: &'static str,
+    pub(crate) eval: Evaluation,
+    pub(crate) summary: TrackSummary,
+}
+
+/// Generates (if absent) and tracks every case under `dir`.
+pub(crate) fn run(dir: &Path, mut log: impl FnMut(&str)) -> Result<Vec<Outcome>> {
+    let mut out = Vec::new();
+    for case in cases() {
+        let seq = dir.join(case.name);
+        if !seq.join("groundtruth.jsonl").exists() {
+            let synth = Synth::new(&case.params).map_err(anyhow::Error::msg)?;
+            synth.write(&seq, |_, _| {})?;
+        }
+        let result = dir.join(format!("{}.out", case.name));
+        let summary = track_sequence(&seq, &result, &TrackOptions::default(), |_, _, _| {})?;
+        let eval = evaluate(&seq, &result)?;
+        log(&format!("{}: {}", case.name, eval.to_json()));
+        out.push(Outcome { name: case.name, eval, summary });
+    }
+    Ok(out)
+}
+
+/// The figures compared with the baseline, and how much worse each may get: (name, value, tolerance,
+/// higher is better).
+fn figures(e: &Evaluation) -> Vec<(&'static str, f64, f64, bool)> {
+    vec![
+        ("fingertip_mean_mm", e.all[0], 1.0, false),
+        ("fingertip_p95_mm", e.all[2], 3.0, false),
+        ("e3d_mm", e.e3d_mm, 0.3, false),
+        ("success_15mm", e.success.iter().find(|s| s.0 == 15.0).map_or(0.0, |s| s.1), 0.03, true),
+        ("key_f1", e.prf.2, 0.1, true),
+        ("cer", e.cer, 0.1, false),
+    ]
+}
+
+/// The baseline file's lines for these outcomes.
+pub(crate) fn baseline_lines(outcomes: &[Outcome]) -> Vec<String> {
+    outcomes
+        .iter()
+        .map(|o| {
+            let mut m = serde_json::Map::new();
+            m.insert("case".into(), o.name.into());
+            for (k, v, _, _) in figures(&o.eval) {
+                let v = if v.is_finite() { (v * 1000.0).round() / 1000.0 } else { 1e9 };
+                m.insert(k.into(), serde_json::json!(v));
+            }
+            serde_json::Value::Object(m).to_string()
+        })
+        .collect()
+}
+
+/// Compares with the baseline; returns the regressions (empty = pass).
+pub(crate) fn compare(outcomes: &[Outcome], baseline: &Path) -> Result<Vec<String>> {
+    let text = std::fs::read_to_string(baseline).with_context(|| {
+        format!("{}: cannot read the baseline (run `cargo xtask regress --update`)", baseline.display())
+    })?;
+    let mut regressions = Vec::new();
+    for o in outcomes {
+        let line = text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .find(|v| v.get("case").and_then(|c| c.as_str()) == Some(o.name));
+        let Some(base) = line else {
+            regressions.push(format!("{}: not in the baseline", o.name));
+            continue;
+        };
+        for (k, v, tol, higher) in figures(&o.eval) {
+            let Some(b) = base.get(k).and_then(|b| b.as_f64()) else {
+                bail!("{}: case {} has no {k}", baseline.display(), o.name);
+            };
+            let v = if v.is_finite() { v } else { 1e9 };
+            let worse = if higher { b - v } else { v - b };
+            if worse > tol {
+                regressions.push(format!("{}: {k} {v:.3} against baseline {b:.3} (tolerance {tol})", o.name));
+            }
+        }
+    }
+    Ok(regressions)
+}
+
+/// The suite's working folder.
+pub(crate) fn work_dir() -> PathBuf {
+    std::env::var_os("MLFM_SUITE_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("target/mlfm-suite"))
+}
