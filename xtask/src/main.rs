@@ -192,12 +192,12 @@ fn figures(out: &Path) -> Result<()> {
             mlfm[b], single[b]
         );
     }
-    let max = mlfm.iter().chain(&single).cloned().fold(0.0, f64::max).ceil().max(1.0);
+    let max = (mlfm.iter().chain(&single).cloned().fold(0.0, f64::max) / 5.0).ceil().max(1.0) * 5.0;
     let plot = LinePlot {
         x_range: (0.0, 64.0),
         y_range: (0.0, max),
         x_ticks: vec![0.0, 16.0, 32.0, 48.0, 64.0],
-        y_ticks: (0..=5).map(|t| (t as f64 * max / 5.0).round()).collect(),
+        y_ticks: (0..=5).map(|t| t as f64 * max / 5.0).collect(),
         series: vec![
             Series { points: budgets.iter().zip(&mlfm).map(|(k, e)| (*k as f64, *e)).collect(), color: [200, 40, 40] },
             Series {

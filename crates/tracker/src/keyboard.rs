@@ -10,7 +10,9 @@
 //!   `descent_frames` frames. A neighbour dragged along in sympathy, or a hand resting on the desk,
 //!   does not descend that far;
 //! - when several fingers touch in the same frame, only the one that descended most is taken, unless
-//!   another descended nearly as much (`simultaneous_ratio`);
+//!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
+//!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
+//! - a few frames without a hand (up to `descent_frames`) do not reset the trajectories;
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
 //! - the key is the cell under the fingertip projected onto the plane; the event is the contact frame.
 
@@ -187,12 +189,22 @@ pub struct KeyDetector {
     history: [Vec<f64>; 5],
     armed: [bool; 5],
     last_press: [Option<usize>; 5],
+    last_descent: [f64; 5],
+    lost_frames: usize,
 }
 
 impl KeyDetector {
     /// A detector for this keyboard.
     pub fn new(keyboard: Keyboard, params: DetectorParams) -> KeyDetector {
-        KeyDetector { keyboard, params, history: Default::default(), armed: [false; 5], last_press: [None; 5] }
+        KeyDetector {
+            keyboard,
+            params,
+            history: Default::default(),
+            armed: [false; 5],
+            last_press: [None; 5],
+            last_descent: [0.0; 5],
+            lost_frames: 0,
+        }
     }
 
     /// The keyboard.
@@ -204,13 +216,17 @@ impl KeyDetector {
     /// presses that start in it.
     pub fn push(&mut self, frame: usize, fingertips: Option<&[DVec3; 5]>) -> Vec<KeyPress> {
         let Some(tips) = fingertips.filter(|t| t.iter().all(|p| p.is_finite())) else {
-            // lost: forget the trajectories, nothing can be said about contacts
-            for h in &mut self.history {
-                h.clear();
+            // a frame without a hand says nothing about contacts: the trajectories carry on after it
+            self.lost_frames += 1;
+            if self.lost_frames > self.params.descent_frames {
+                for h in &mut self.history {
+                    h.clear();
+                }
+                self.armed = [false; 5];
             }
-            self.armed = [false; 5];
             return Vec::new();
         };
+        self.lost_frames = 0;
         let p = &self.params;
         let mut candidates: Vec<(usize, f64)> = Vec::new();
         for (f, tip) in tips.iter().enumerate() {
@@ -237,8 +253,18 @@ impl KeyDetector {
             if descent < p.simultaneous_ratio * deepest {
                 continue;
             }
+            // a finger dragged down by one that pressed just before, and descended less, is not a press
+            let dragged = (0..5).any(|g| {
+                g != f
+                    && self.last_press[g].is_some_and(|l| frame < l + p.min_interval_frames)
+                    && self.last_descent[g] * p.simultaneous_ratio > descent
+            });
             self.armed[f] = false;
+            if dragged {
+                continue;
+            }
             self.last_press[f] = Some(frame);
+            self.last_descent[f] = descent;
             if let Some(key) = self.keyboard.key_at(tips[f]) {
                 presses.push(KeyPress { frame, key, finger: Finger::ALL[f] });
             }

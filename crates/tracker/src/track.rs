@@ -1,30 +1,37 @@
 //! The multi-level tracker (§IV, Fig. 4): per frame, bottom-up,
-//! 1. **skeletal level** — measured 3D fingertips against the model's end-effectors;
-//! 2. **ellipsoid level** — measured finger-silhouette pixels against the model's visible ellipsoid
-//!    outline (nearest neighbour in the image, re-paired every SCG iteration; residuals in millimetres
-//!    at the model point's depth, Jacobians through the point's segment, eq. 13);
-//! 3. **polygon level** — random surface samples against the skin's nearest vertices (re-paired every
-//!    iteration);
+//! 1. **skeletal level** — the contour fingertips against the model fingers' image-extremal outline
+//!    points (a contour tip is where a finger's outline reaches furthest, which for a curled finger is
+//!    not its anatomical tip), residuals in the image (mm at the model point's depth), the hand moved
+//!    rigidly: five image points cannot say how twenty finger joints bend;
+//! 2. **ellipsoid level** — finger-silhouette pixels against the nearest visible ellipsoid outline
+//!    point (eq. 13 Jacobians through the point's segment), plus a *free-space* term: outline points
+//!    that project where the depth map sees the desk are pulled to the nearest pixel that does not
+//!    ([`crate::freespace`]); all joints free;
+//! 3. **polygon level** — random surface samples against the nearest camera-facing skin vertex,
+//!    point-to-plane, plus a *model-to-data depth* term: the skin's visible vertices (a coarse z-buffer)
+//!    against the measured depth at their pixels; first rigidly, then all joints;
 //!
-//! each minimised by SCG from the level before, joint limits as SCG's box. The levels accumulate: level
-//! 2 keeps the fingertip term and level 3 both (down-weighted), so a later level cannot undo what an
-//! earlier one established with better evidence. A weak temporal prior pulls toward the motion
-//! prediction (constant velocity, damped by half), which keeps the degrees of freedom no feature
-//! constrains in this frame where they were.
+//! each minimised by SCG from the level before, joint limits as SCG's box, every pairing re-drawn after
+//! each SCG iteration. SCG runs on variables scaled to millimetres of motion (each angle times its lever
+//! arm): on mixed millimetres and radians it needed 4–5 times the iterations. The levels accumulate
+//! (earlier terms carried at `carry_weight`). A weak prior pulls toward the motion prediction
+//! (constant velocity, damped by half).
 //!
 //! **Robust loss.** Every data term is Huber's (`huber_mm`, quadratic up to it, linear beyond), so
-//! flying pixels, the rest of a forearm the wrist cut left, desk pixels at a touching fingertip and
-//! wrong pairings pull with a bounded force. Fingertips further than `tip_gate_mm` from every model
-//! tip are not paired at all.
+//! flying pixels, what the wrist cut left of a forearm, desk pixels at a touching fingertip and wrong
+//! pairings pull with a bounded force. Fingertips further than `tip_gate_mm` (in the image) from every
+//! model tip are not paired; the data→model terms never see the desk (segmented away) and the
+//! model→data terms only pixels that stand above it.
 //!
 //! **Start and recovery.** Without a current pose (first frame, after a loss) the hand is initialised
-//! from the segmented hand alone: the palm lies on the typing surface's plane (palm toward it), its
-//! long axis from the hand's centroid toward the mean of the fingertips (or the principal axis of the
-//! hand pixels pointing away from where the arm leaves the image), the wrist half a hand length behind
-//! the centroid; fingers in a relaxed curl. Four fits from this start at yaw −20°, 0°, +20° and from
-//! the mirrored principal axis compete by the data-to-model error. A tracked frame whose error exceeds
-//! `lost_error_mm` is re-initialised on the spot; the better of the two is kept, and a frame still
-//! above it counts as lost (the next one starts from scratch).
+//! from the segmented hand alone: the palm faces the typing surface's plane, its long axis from the
+//! samples' centroid toward the mean of the fingertips (or the principal axis of the hand pointing
+//! away from where the arm leaves the image; the reversed axis is tried only then), the wrist 0.45
+//! hand lengths behind the centroid, fingers in a relaxed curl; yaw −20°, 0°, +20°. Each start is fitted
+//! twice (first with a 4× wider fingertip gate), and the best [`Tracker::fit_score`] wins (data-to-model
+//! distance plus 2 mm per fingertip the model does not explain). A tracked frame scoring above
+//! `lost_error_mm` is re-initialised on the spot; the better is kept, and a frame still above it is
+//! lost (the next one starts from scratch).
 
 use std::time::Instant;
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use mlfm_features::{FeatureExtractor, FeatureParams, Features, read_camera_json, read_depth_png};
-use mlfm_kinematics::{Finger, HandShape, Side};
+use mlfm_kinematics::{Finger, Side};
 use mlfm_models::{HandModel, PinholeCamera};
 use mlfm_tracker::pipeline::{TrackOptions, evaluate, track_sequence};
 
@@ -92,16 +92,26 @@ fn demo(out: &Path) -> Result<()> {
     use mlfm_tracker::synth::{Synth, SynthParams};
     use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
     println!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
-    println!("\"hi\" over a desk; depth through a sensor noise model (not yet through colour stripes: the");
+    println!("\"hello\" over a desk; depth through a sensor noise model (not yet through colour stripes: the");
     println!("mlfm-ranging decoder is not built). Per frame: features -> skeletal, ellipsoid, polygon levels ->");
     println!("key detection. The tracker sees only the depth, the intrinsics and the keyboard placement.");
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    let params = SynthParams { text: "hi".into(), seed: 7, ..SynthParams::default() };
+    let params = SynthParams { text: "hello".into(), seed: 7, ..SynthParams::default() };
     let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
-    let model = HandModel::new(&HandShape::default())?;
+    let mut clean = mlfm_models::DepthImage::default();
+    // the hand's size from its first frames, as `mlfm track` does
+    let first: Vec<Vec<u16>> = (0..8.min(synth.len())).map(|i| synth.render_frame(i, &mut clean)).collect();
+    let t = Instant::now();
+    let options = mlfm_tracker::pipeline::TrackOptions::default();
+    let (length, _) = mlfm_tracker::pipeline::estimate_hand_length(&first, &synth.camera, &options)?;
+    println!(
+        "hand length estimated {length:.0} mm in {:.1} s (the generating hand: {:.0} mm)",
+        t.elapsed().as_secs_f64(),
+        synth.shape.hand_length_mm
+    );
+    let model = HandModel::new(&mlfm_tracker::pipeline::hand_shape(Side::Right, length)?)?;
     let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
     let mut detector = KeyDetector::new(synth.keyboard, DetectorParams::default());
-    let mut clean = mlfm_models::DepthImage::default();
     let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut presses = Vec::new();
     let show = synth.len() / 2;
@@ -148,9 +158,6 @@ fn demo(out: &Path) -> Result<()> {
         synth.len(),
         mean(&tip_errors),
         mean(&e3d)
-    );
-    println!(
-        "(the tracker is far from its targets: fingertips are off mainly along the viewing direction; see docs/TRACKER.md)"
     );
     println!("wrote {} and {}", out.join("depth.png").display(), out.join("overlay.png").display());
     let num = |x: f64| if x.is_finite() { format!("{x:.3}") } else { "null".into() };
