@@ -14,7 +14,9 @@
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
 //! - a few frames without a hand (up to `descent_frames`) do not reset the trajectories;
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
-//! - the key is the cell under the fingertip projected onto the plane; the event is the contact frame.
+//! - the key is the cell under the fingertip projected onto the plane, at the lower of the contact
+//!   frame and the next (a fingertip still coming down is not yet over its key); the event carries
+//!   the contact frame and is reported one frame later.
 
 use glam::DVec3;
 use mlfm_kinematics::Finger;
@@ -191,6 +193,7 @@ pub struct KeyDetector {
     last_press: [Option<usize>; 5],
     last_descent: [f64; 5],
     lost_frames: usize,
+    pending: [Option<(usize, DVec3, f64)>; 5],
 }
 
 impl KeyDetector {
@@ -204,6 +207,7 @@ impl KeyDetector {
             last_press: [None; 5],
             last_descent: [0.0; 5],
             lost_frames: 0,
+            pending: [None; 5],
         }
     }
 
@@ -213,10 +217,13 @@ impl KeyDetector {
     }
 
     /// Feeds frame `frame`'s fingertips (thumb..little; `None` when the hand is lost) and returns the
-    /// presses that start in it.
+    /// presses that started in the frame before (their key is taken from the lower of the fingertip's
+    /// two positions, so an event comes one frame after its contact; [`KeyDetector::finish`] ends a
+    /// stream).
     pub fn push(&mut self, frame: usize, fingertips: Option<&[DVec3; 5]>) -> Vec<KeyPress> {
         let Some(tips) = fingertips.filter(|t| t.iter().all(|p| p.is_finite())) else {
             // a frame without a hand says nothing about contacts: the trajectories carry on after it
+            let flushed = self.finish();
             self.lost_frames += 1;
             if self.lost_frames > self.params.descent_frames {
                 for h in &mut self.history {
@@ -224,9 +231,21 @@ impl KeyDetector {
                 }
                 self.armed = [false; 5];
             }
-            return Vec::new();
+            return flushed;
         };
         self.lost_frames = 0;
+        // presses of the last frame take their key now, from the lower of the two fingertip positions
+        // (a fingertip still coming down is not yet over the key it lands on)
+        let mut presses = Vec::new();
+        for f in 0..5 {
+            if let Some((at, tip, height)) = self.pending[f].take() {
+                let here = tips[f];
+                let position = if self.keyboard.height(here) < height { here } else { tip };
+                if let Some(key) = self.keyboard.key_at(position) {
+                    presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
+                }
+            }
+        }
         let p = &self.params;
         let mut candidates: Vec<(usize, f64)> = Vec::new();
         for (f, tip) in tips.iter().enumerate() {
@@ -248,7 +267,6 @@ impl KeyDetector {
             }
         }
         let deepest = candidates.iter().map(|c| c.1).fold(0.0, f64::max);
-        let mut presses = Vec::new();
         for (f, descent) in candidates {
             if descent < p.simultaneous_ratio * deepest {
                 continue;
@@ -265,8 +283,19 @@ impl KeyDetector {
             }
             self.last_press[f] = Some(frame);
             self.last_descent[f] = descent;
-            if let Some(key) = self.keyboard.key_at(tips[f]) {
-                presses.push(KeyPress { frame, key, finger: Finger::ALL[f] });
+            self.pending[f] = Some((frame, tips[f], self.keyboard.height(tips[f])));
+        }
+        presses
+    }
+
+    /// The presses still waiting for their key (call at the end of a stream).
+    pub fn finish(&mut self) -> Vec<KeyPress> {
+        let mut presses = Vec::new();
+        for f in 0..5 {
+            if let Some((at, tip, _)) = self.pending[f].take()
+                && let Some(key) = self.keyboard.key_at(tip)
+            {
+                presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
             }
         }
         presses

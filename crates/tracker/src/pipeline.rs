@@ -260,6 +260,9 @@ pub fn track_sequence(
         });
         progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
     }
+    if let Some(d) = detector.as_mut() {
+        presses.extend(d.finish());
+    }
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
     summary.mean_error_mm = errors.iter().sum::<f64>() / errors.len().max(1) as f64;

@@ -66,6 +66,9 @@ pub struct TrackerParams {
     /// Temporal prior: mm² per rad² on the joint angles, per mm² on the translation, and mm² per rad²
     /// on the global rotation.
     pub prior: [f64; 3],
+    /// A tracked frame scoring this many times the stream's median of the last 15 frames (and above
+    /// 2 mm) is suspicious: a re-initialisation competes with it.
+    pub suspicious_ratio: f64,
     /// The motion prediction adds this fraction of the last frame-to-frame change.
     pub velocity_damping: f64,
     /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
@@ -90,6 +93,7 @@ impl Default for TrackerParams {
             prior: [1.0, 0.0, 2.0],
             lost_error_mm: 8.0,
             velocity_damping: 0.5,
+            suspicious_ratio: 2.5,
             min_hand_pixels: 1500,
             whole_contour: false,
         }
@@ -196,6 +200,11 @@ struct MultiLevel<'a> {
     skinned: SkinnedMesh,
     ellipsoids: PosedEllipsoids,
     outline: Vec<SilhouettePoint>,
+}
+
+/// Mean of points (zero for none).
+fn centroid(points: &[DVec3]) -> DVec3 {
+    points.iter().copied().sum::<DVec3>() / points.len().max(1) as f64
 }
 
 /// The first segment of a finger (its metacarpal), whose outline is the palm's.
@@ -624,6 +633,8 @@ pub struct Tracker {
     silhouette_pixels: Vec<DVec2>,
     free_space: FreeSpace,
     frame_depth: Vec<u16>,
+    previous_centroid: DVec3,
+    recent_scores: std::collections::VecDeque<f64>,
     scale: [f64; DOF_COUNT],
     scg: Scg,
 }
@@ -643,6 +654,8 @@ impl Tracker {
             silhouette_pixels: Vec::new(),
             free_space: FreeSpace::default(),
             frame_depth: Vec::new(),
+            previous_centroid: DVec3::ZERO,
+            recent_scores: Default::default(),
             scale,
             scg: Scg::new(DOF_COUNT),
         }
@@ -662,6 +675,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.previous = None;
         self.before_previous = None;
+        self.recent_scores.clear();
     }
 
     /// Tracks one depth frame (u16 mm, the camera's size).
@@ -701,21 +715,32 @@ impl Tracker {
                 let (poses, traces) = self.fit_levels(&features, &prediction, &prediction, 1.0, &mut ms);
                 let pose = poses[2];
                 let error = self.fit_score(&pose, &features);
-                if error > self.params.lost_error_mm {
-                    let (p2, e2, t2) = self.initialise(&features, &mut ms);
+                // suspicious: above the loss threshold, or well above what this stream usually scores
+                let mut usual: Vec<f64> = self.recent_scores.iter().copied().collect();
+                usual.sort_by(|a, b| a.total_cmp(b));
+                let typical = usual.get(usual.len() / 2).copied().unwrap_or(self.params.lost_error_mm);
+                let suspicious = error > self.params.lost_error_mm
+                    || (usual.len() >= 5 && error > (self.params.suspicious_ratio * typical).max(2.0));
+                if suspicious {
+                    // the previous pose moved with the hand's centroid is one more start
+                    let mut moved = prev;
+                    moved.set_translation(prev.translation() + centroid(&features.samples) - self.previous_centroid);
+                    let (p2, e2, t2) = self.initialise_from(&features, &[moved], &mut ms);
                     if e2 < error {
                         let status =
                             if e2 > self.params.lost_error_mm { FrameStatus::Lost } else { FrameStatus::Recovered };
                         (p2, e2, status, t2)
-                    } else {
+                    } else if error > self.params.lost_error_mm {
                         (pose, error, FrameStatus::Lost, traces)
+                    } else {
+                        (pose, error, FrameStatus::Tracked, traces)
                     }
                 } else {
                     (pose, error, FrameStatus::Tracked, traces)
                 }
             }
             None => {
-                let (p, e, t) = self.initialise(&features, &mut ms);
+                let (p, e, t) = self.initialise_from(&features, &[], &mut ms);
                 let status = if e > self.params.lost_error_mm { FrameStatus::Lost } else { FrameStatus::Initialised };
                 (p, e, status, t)
             }
@@ -723,13 +748,23 @@ impl Tracker {
         if status == FrameStatus::Lost {
             self.reset();
         } else {
+            if status != FrameStatus::Tracked {
+                // a fresh start: no velocity across it
+                self.previous = None;
+            }
             self.before_previous = self.previous;
             self.previous = Some(pose);
+            self.previous_centroid = centroid(&features.samples);
+            self.recent_scores.push_back(error);
+            if self.recent_scores.len() > 15 {
+                self.recent_scores.pop_front();
+            }
         }
         let frames = self.model.kinematics.forward(&pose);
         fit.pose = Some(pose);
         fit.fingertips = Some(frames.fingertips);
-        fit.error_mm = Some(error);
+        // the reported error is the data-to-model distance alone (the score adds unexplained tips)
+        fit.error_mm = Some(self.surface_error(&pose, &features.samples));
         fit.status = status;
         fit.traces = traces;
         fit.ms[1].1 = ms[0];
@@ -891,9 +926,16 @@ impl Tracker {
 
     /// Candidate starts from the segmented hand alone (see the module documentation), each fitted; the
     /// one of least data-to-model error wins.
-    fn initialise(&mut self, features: &Features, ms: &mut [f64; 3]) -> (HandPose, f64, [Vec<f64>; 3]) {
+    fn initialise_from(
+        &mut self,
+        features: &Features,
+        extra: &[HandPose],
+        ms: &mut [f64; 3],
+    ) -> (HandPose, f64, [Vec<f64>; 3]) {
         let mut best: Option<(HandPose, f64, [Vec<f64>; 3])> = None;
-        for start in self.initial_poses(features) {
+        let mut starts = self.initial_poses(features);
+        starts.extend_from_slice(extra);
+        for start in starts {
             let mut pose = start;
             let mut traces = Default::default();
             // two passes: the first pairs fingertips with a wide gate (the start can be a few

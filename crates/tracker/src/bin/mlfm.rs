@@ -138,6 +138,7 @@ fn demo(out: &Path) -> Result<()> {
         eprint!("\rframe {}/{}", i + 1, synth.len());
     }
     eprintln!();
+    presses.extend(detector.finish());
     ms.sort_by(|a, b| a.total_cmp(b));
     let median_ms = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
