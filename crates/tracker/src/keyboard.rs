@@ -237,9 +237,8 @@ impl KeyDetector {
         // presses of the last frame take their key now, from the lower of the two fingertip positions
         // (a fingertip still coming down is not yet over the key it lands on)
         let mut presses = Vec::new();
-        for f in 0..5 {
+        for (f, here) in tips.iter().copied().enumerate() {
             if let Some((at, tip, height)) = self.pending[f].take() {
-                let here = tips[f];
                 let position = if self.keyboard.height(here) < height { here } else { tip };
                 if let Some(key) = self.keyboard.key_at(position) {
                     presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
