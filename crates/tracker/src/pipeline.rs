@@ -99,8 +99,8 @@ pub fn estimate_hand_length(
         let (mut total, mut used) = (0.0, 0);
         for depth in frames {
             let Ok(fit) = tracker.track(depth) else { continue };
-            let Some(pose) = fit.pose else { continue };
-            total += tracker.fit_score(&pose, &fit.features);
+            let Some(score) = fit.score else { continue };
+            total += score;
             used += 1;
             if used == FRAMES {
                 break;

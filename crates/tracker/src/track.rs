@@ -137,6 +137,8 @@ pub struct FrameFit {
     pub fingertips: Option<[DVec3; 5]>,
     /// Mean distance of the surface samples to the fitted skin surface (mm).
     pub error_mm: Option<f64>,
+    /// The fit's [`Tracker::fit_score`] (mm).
+    pub score: Option<f64>,
     /// What happened.
     pub status: FrameStatus,
     /// Milliseconds per stage: features, skeletal, ellipsoid, polygon, total.
@@ -200,6 +202,99 @@ struct MultiLevel<'a> {
     skinned: SkinnedMesh,
     ellipsoids: PosedEllipsoids,
     outline: Vec<SilhouettePoint>,
+    grid: PixelGrid,
+}
+
+/// Image points bucketed in square cells, for exact nearest-point queries that look at the 3×3
+/// cells around the query first and at everything only when those hold nothing near enough.
+#[derive(Debug, Clone, Default)]
+struct PixelGrid {
+    points: Vec<(DVec2, usize)>,
+    origin: DVec2,
+    cols: usize,
+    rows: usize,
+    /// start of each cell's run in `sorted` (len cells + 1)
+    starts: Vec<usize>,
+    sorted: Vec<usize>,
+}
+
+impl PixelGrid {
+    const CELL: f64 = 16.0;
+
+    /// Indexes the present points (`None` entries are skipped but keep their index).
+    fn build(&mut self, points: impl Iterator<Item = Option<DVec2>>) {
+        self.points.clear();
+        self.points.extend(points.enumerate().filter_map(|(i, p)| p.filter(|p| p.is_finite()).map(|p| (p, i))));
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for (p, _) in &self.points {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        self.starts.clear();
+        self.sorted.clear();
+        if self.points.is_empty() {
+            self.cols = 0;
+            self.rows = 0;
+            return;
+        }
+        self.origin = lo;
+        self.cols = (((hi.x - lo.x) / Self::CELL) as usize + 1).min(4096);
+        self.rows = (((hi.y - lo.y) / Self::CELL) as usize + 1).min(4096);
+        let cell_of = |p: DVec2, o: DVec2, cols: usize, rows: usize| {
+            let c = (((p.x - o.x) / Self::CELL) as usize).min(cols - 1);
+            let r = (((p.y - o.y) / Self::CELL) as usize).min(rows - 1);
+            r * cols + c
+        };
+        self.starts.resize(self.cols * self.rows + 1, 0);
+        for (p, _) in &self.points {
+            self.starts[cell_of(*p, self.origin, self.cols, self.rows) + 1] += 1;
+        }
+        for i in 1..self.starts.len() {
+            self.starts[i] += self.starts[i - 1];
+        }
+        let mut fill = self.starts.clone();
+        self.sorted.resize(self.points.len(), 0);
+        for (k, (p, _)) in self.points.iter().enumerate() {
+            let c = cell_of(*p, self.origin, self.cols, self.rows);
+            self.sorted[fill[c]] = k;
+            fill[c] += 1;
+        }
+    }
+
+    /// The original index of the point nearest `q`.
+    fn nearest(&self, q: DVec2) -> Option<usize> {
+        if self.points.is_empty() {
+            return None;
+        }
+        let rel = (q - self.origin) / Self::CELL;
+        let (c0, r0) = (rel.x.floor() as i64, rel.y.floor() as i64);
+        let mut best: Option<(f64, usize)> = None;
+        for r in r0 - 1..=r0 + 1 {
+            for c in c0 - 1..=c0 + 1 {
+                if r < 0 || c < 0 || r >= self.rows as i64 || c >= self.cols as i64 {
+                    continue;
+                }
+                let cell = r as usize * self.cols + c as usize;
+                for k in &self.sorted[self.starts[cell]..self.starts[cell + 1]] {
+                    let d = self.points[*k].0.distance_squared(q);
+                    if best.is_none_or(|b| d < b.0) {
+                        best = Some((d, *k));
+                    }
+                }
+            }
+        }
+        // exact only when the best lies within the searched block's inner radius
+        let inside = rel.x >= 0.0 && rel.y >= 0.0 && rel.x < self.cols as f64 && rel.y < self.rows as f64;
+        if !(inside && best.is_some_and(|b| b.0 <= Self::CELL * Self::CELL)) {
+            best = self
+                .points
+                .iter()
+                .enumerate()
+                .map(|(k, (p, _))| (p.distance_squared(q), k))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        best.map(|(_, k)| self.points[k].1)
+    }
 }
 
 /// Mean of points (zero for none).
@@ -286,14 +381,10 @@ impl MultiLevel<'_> {
         }
         if self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty() {
             self.sil_pairs.clear();
+            self.grid.build(self.outline.iter().map(|o| (o.segment != Segment::Palm).then_some(o.pixel)));
             for q in self.sil_pixels {
-                let pixel = to_pixel(q);
-                let best = self
-                    .outline
-                    .iter()
-                    .filter(|o| o.segment != Segment::Palm)
-                    .min_by(|a, b| a.pixel.distance_squared(pixel).total_cmp(&b.pixel.distance_squared(pixel)));
-                if let Some(b) = best {
+                if let Some(i) = self.grid.nearest(to_pixel(q)) {
+                    let b = &self.outline[i];
                     self.sil_pairs.push(SilPair { segment: b.segment, local: b.local, ray: *q, point: None });
                 }
             }
@@ -687,6 +778,7 @@ impl Tracker {
             pose: None,
             fingertips: None,
             error_mm: None,
+            score: None,
             status: FrameStatus::NoHand,
             ms: [("features", ms_features), ("skeletal", 0.0), ("ellipsoid", 0.0), ("polygon", 0.0), ("total", 0.0)],
             traces: Default::default(),
@@ -764,7 +856,8 @@ impl Tracker {
         fit.pose = Some(pose);
         fit.fingertips = Some(frames.fingertips);
         // the reported error is the data-to-model distance alone (the score adds unexplained tips)
-        fit.error_mm = Some(self.surface_error(&pose, &features.samples));
+        fit.error_mm = Some(error - 2.0 * self.unexplained_tips(&pose, &features) as f64);
+        fit.score = Some(error);
         fit.status = status;
         fit.traces = traces;
         fit.ms[1].1 = ms[0];
@@ -827,7 +920,9 @@ impl Tracker {
             let iterations = self.params.iterations[level];
             let mut trace = Vec::new();
             if level != 1 {
-                let (pose, t) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, iterations, true);
+                // the polygon level's rigid stage gets half its iterations
+                let rigid = if level == 2 { iterations.div_ceil(2) } else { iterations };
+                let (pose, t) = self.fit(features, &tips, &x, prediction, prior_scale, *weights, rigid, true);
                 x = pose.0;
                 trace = t;
             }
@@ -891,6 +986,7 @@ impl Tracker {
             skinned: SkinnedMesh::default(),
             ellipsoids: PosedEllipsoids::default(),
             outline: Vec::new(),
+            grid: PixelGrid::default(),
         };
         let x = *x0;
         objective.set(&x);
@@ -960,9 +1056,14 @@ impl Tracker {
     /// the skin plus 2 mm for every measured fingertip no model fingertip comes near (a hand turned
     /// the wrong way round can cover the samples well, not the tips).
     pub fn fit_score(&self, pose: &HandPose, features: &Features) -> f64 {
+        self.surface_error(pose, &features.samples) + 2.0 * self.unexplained_tips(pose, features) as f64
+    }
+
+    /// Measured fingertips no model fingertip comes near (within the tracking gate, in the image).
+    fn unexplained_tips(&self, pose: &HandPose, features: &Features) -> usize {
         let model_tips = self.model.kinematics.forward(pose).fingertips;
         let paired = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm).len();
-        self.surface_error(pose, &features.samples) + 2.0 * features.fingertips.len().saturating_sub(paired) as f64
+        features.fingertips.len().saturating_sub(paired)
     }
 
     /// The candidate starting poses of an initialisation (see the module documentation).
@@ -1104,6 +1205,29 @@ mod tests {
     use mlfm_kinematics::HandShape;
     use mlfm_models::DepthImage;
 
+    /// The grid's nearest point is the brute-force nearest, inside, outside and far from the points.
+    #[test]
+    fn pixel_grid_is_exact() {
+        let mut rng = crate::synth::Rng::new(9);
+        let points: Vec<Option<DVec2>> = (0..300)
+            .map(|i| (i % 7 != 0).then(|| DVec2::new(rng.range(100.0, 400.0), rng.range(50.0, 300.0))))
+            .collect();
+        let mut grid = PixelGrid::default();
+        grid.build(points.iter().copied());
+        for _ in 0..2000 {
+            let q = DVec2::new(rng.range(0.0, 640.0), rng.range(0.0, 480.0));
+            let brute = points
+                .iter()
+                .enumerate()
+                .filter_map(|(i, p)| p.map(|p| (p.distance_squared(q), i)))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|b| b.1);
+            let found = grid.nearest(q);
+            let d = |i: Option<usize>| i.and_then(|i| points[i]).map(|p| p.distance_squared(q));
+            assert_eq!(d(found), d(brute), "query {q}");
+        }
+    }
+
     /// The multi-level objective's analytic gradient matches central differences (every term).
     #[test]
     fn gradient_matches_differences() {
@@ -1154,6 +1278,7 @@ mod tests {
                 skinned: SkinnedMesh::default(),
                 ellipsoids: PosedEllipsoids::default(),
                 outline: Vec::new(),
+                grid: PixelGrid::default(),
             };
             let x = pose.0;
             o.set(&x);
