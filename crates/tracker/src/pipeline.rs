@@ -185,6 +185,7 @@ pub fn track_sequence(
     let mut detector = seq.keyboard.map(|k| KeyDetector::new(k, options.detector.clone()));
     let mut records = Vec::new();
     let mut presses: Vec<KeyPress> = Vec::new();
+    let mut poses: Vec<Option<HandPose>> = Vec::new();
     let (mut errors, mut totals) = (Vec::new(), Vec::new());
     let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
     let start = Instant::now();
@@ -250,6 +251,8 @@ pub fn track_sequence(
                 .save(&path)
                 .with_context(|| format!("{}: cannot write", path.display()))?;
         }
+        poses.resize(n + 1, None);
+        poses[n] = fit.pose.filter(|_| usable);
         records.push(TrackRecord {
             frame: n,
             fingertips: fit.fingertips.filter(|_| usable),
@@ -262,6 +265,19 @@ pub fn track_sequence(
     }
     if let Some(d) = detector.as_mut() {
         presses.extend(d.finish());
+    }
+    // Fig. 10: the fitted hand over the keyboard at (up to ten) detected presses
+    if options.overlay_every > 0
+        && let Some(d) = detector.as_ref()
+    {
+        for p in presses.iter().take(10) {
+            if let Some(Some(pose)) = poses.get(p.frame) {
+                let path = out.join(format!("keyboard_{:06}.png", p.frame));
+                draw_keyboard_view(tracker.model(), pose, d.keyboard(), Some(p.key), 640, 400)?
+                    .save(&path)
+                    .with_context(|| format!("{}: cannot write", path.display()))?;
+            }
+        }
     }
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
@@ -510,4 +526,75 @@ impl Evaluation {
             "ms_per_frame": r(self.ms_per_frame),
         })
     }
+}
+
+/// The Fig. 10 analog: the fitted hand over the virtual keyboard seen from behind and above the typist's
+/// hand (a virtual camera, not the sensor's), keys drawn on the typing surface, `pressed` highlighted.
+pub fn draw_keyboard_view(
+    model: &HandModel,
+    pose: &HandPose,
+    keyboard: &Keyboard,
+    pressed: Option<char>,
+    width: usize,
+    height: usize,
+) -> Result<image::RgbImage> {
+    use mlfm_models::{Plane, Scene, SkinnedMesh, render};
+    let up = keyboard.normal();
+    let frames = model.kinematics.forward(pose);
+    // look at the middle between the keyboard's centre and the index fingertip, from the typist's side
+    let centre = (keyboard.origin
+        + (keyboard.row_dir * 4.75 + keyboard.col_dir * 1.0) * keyboard.pitch_mm
+        + frames.fingertip(Finger::Index))
+        * 0.5;
+    let eye = centre + up * 230.0 + keyboard.col_dir * 190.0;
+    let z = (centre - eye).normalize();
+    let x = (keyboard.row_dir - z * keyboard.row_dir.dot(z)).normalize();
+    let y = z.cross(x);
+    let view = |p: DVec3| {
+        let d = p - eye;
+        DVec3::new(d.dot(x), d.dot(y), d.dot(z))
+    };
+    let skinned = model.skin.skin(&frames);
+    let moved = SkinnedMesh { vertices: skinned.vertices.iter().map(|v| view(*v)).collect(), transforms: Vec::new() };
+    let normal = DVec3::new(up.dot(x), up.dot(y), up.dot(z));
+    let scene =
+        Scene::default().with_skin(&model.skin, &moved)?.with_plane(Plane::through(view(keyboard.origin), normal));
+    let f = 1.1 * width as f64;
+    let camera = PinholeCamera::new(width, height, f, f, 0.5 * width as f64, 0.5 * height as f64)?;
+    let r = render(&scene, &camera, true);
+    let img = image::RgbImage::from_fn(width as u32, height as u32, |u, v| {
+        let i = v as usize * width + u as usize;
+        let d = r.depth[i] as f64;
+        if d <= 0.0 {
+            return image::Rgb([235, 235, 240]);
+        }
+        let p_view = camera.unproject(u as f64, v as f64, d);
+        let p = eye + x * p_view.x + y * p_view.y + z * p_view.z;
+        if r.labels[i] >= mlfm_models::PLANE_LABEL {
+            let e = p - keyboard.origin;
+            let (ku, kv) = (e.dot(keyboard.row_dir) / keyboard.pitch_mm, e.dot(keyboard.col_dir) / keyboard.pitch_mm);
+            return match keyboard.key_at(p) {
+                Some(k) => {
+                    let cell = crate::keyboard::key_cells().into_iter().find(|c| c.key == k);
+                    let edge = cell.is_some_and(|c| (ku - c.u).abs() > 0.5 * c.width - 0.06 || (kv - c.v).abs() > 0.44);
+                    if edge {
+                        image::Rgb([90, 90, 100])
+                    } else if Some(k) == pressed {
+                        image::Rgb([230, 70, 60])
+                    } else {
+                        image::Rgb([200, 200, 210])
+                    }
+                }
+                None => image::Rgb([150, 150, 160]),
+            };
+        }
+        // the hand: shaded by its depth's slope (a cheap normal)
+        let at =
+            |uu: u32, vv: u32| r.depth[(vv as usize).min(height - 1) * width + (uu as usize).min(width - 1)] as f64;
+        let dx = at(u + 1, v) - d;
+        let dy = at(u, v + 1) - d;
+        let light = (1.0 - 0.08 * (dx + dy)).clamp(0.35, 1.0);
+        image::Rgb([(235.0 * light) as u8, (180.0 * light) as u8, (150.0 * light) as u8])
+    });
+    Ok(img)
 }

@@ -114,6 +114,7 @@ fn demo(out: &Path) -> Result<()> {
     let mut detector = KeyDetector::new(synth.keyboard, DetectorParams::default());
     let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut presses = Vec::new();
+    let mut poses = Vec::new();
     let show = synth.len() / 2;
     for i in 0..synth.len() {
         let depth = synth.render_frame(i, &mut clean);
@@ -121,6 +122,7 @@ fn demo(out: &Path) -> Result<()> {
         ms.push(fit.ms[4].1);
         let usable = !matches!(fit.status, FrameStatus::Lost | FrameStatus::NoHand);
         presses.extend(detector.push(i, fit.fingertips.as_ref().filter(|_| usable)));
+        poses.push(fit.pose.filter(|_| usable));
         if let (Some(tips), true) = (fit.fingertips, usable) {
             let truth = synth.frames(i).fingertips;
             tip_errors.extend((0..5).map(|f| tips[f].distance(truth[f])));
@@ -160,7 +162,21 @@ fn demo(out: &Path) -> Result<()> {
         mean(&tip_errors),
         mean(&e3d)
     );
-    println!("wrote {} and {}", out.join("depth.png").display(), out.join("overlay.png").display());
+    // Fig. 10: the tracked hand over the keyboard at the first press
+    if let Some(p) = presses.first()
+        && let Some(Some(pose)) = poses.get(p.frame)
+    {
+        let path = out.join("keyboard.png");
+        mlfm_tracker::pipeline::draw_keyboard_view(tracker.model(), pose, &synth.keyboard, Some(p.key), 640, 400)?
+            .save(&path)
+            .with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    println!(
+        "wrote {}, {} and {}",
+        out.join("depth.png").display(),
+        out.join("overlay.png").display(),
+        out.join("keyboard.png").display()
+    );
     let num = |x: f64| if x.is_finite() { format!("{x:.3}") } else { "null".into() };
     println!(
         "{{\"frames\": {}, \"fingertip_mean_mm\": {}, \"e3d_mm\": {}, \"key_f1\": {}, \"cer\": {}, \"ms_per_frame\": {}}}",
