@@ -3,12 +3,14 @@
 //! trajectories.
 //!
 //! Detection ([`KeyDetector`]), per finger, on the fingertip's height over the keyboard's plane:
-//! - contact when the height falls below `touch_mm` after the finger was *armed* (above `release_mm`
-//!   since its last press — hysteresis, so one press is one event and noise near the surface does not
-//!   bounce);
-//! - the finger must have come down: its height fell by at least `min_descent_mm` over the last
-//!   `descent_frames` frames. A neighbour dragged along in sympathy, or a hand resting on the desk,
-//!   does not descend that far;
+//! - contact when the height falls (moving toward the surface) below `touch_mm` after the finger was *armed* (above `release_mm`,
+//!   or `rearm_mm` above its lowest, since its last press — hysteresis, so one press is one event and
+//!   noise near the surface does not bounce, while a fingertip tracked a few millimetres low still
+//!   re-arms when it lifts);
+//! - the finger must have come down by itself: its height fell by at least `min_descent_mm` over the
+//!   last `descent_frames` frames more than the median of the other fingers' fell (a whole hand that
+//!   lowers presses nothing; a neighbour dragged along in sympathy, or a hand resting on the desk, does
+//!   not descend that far);
 //! - when several fingers touch in the same frame, only the one that descended most is taken, unless
 //!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
@@ -147,8 +149,10 @@ impl Keyboard {
 pub struct DetectorParams {
     /// Contact below this height (mm).
     pub touch_mm: f64,
-    /// Re-armed above this height (mm).
+    /// Re-armed above this height (mm) ...
     pub release_mm: f64,
+    /// ... or after rising this much from its lowest since the last press (mm).
+    pub rearm_mm: f64,
     /// Least descent into a contact (mm) ...
     pub min_descent_mm: f64,
     /// ... over this many frames.
@@ -162,8 +166,9 @@ pub struct DetectorParams {
 impl Default for DetectorParams {
     fn default() -> Self {
         DetectorParams {
-            touch_mm: 3.5,
+            touch_mm: 4.5,
             release_mm: 7.0,
+            rearm_mm: 4.0,
             min_descent_mm: 6.0,
             descent_frames: 6,
             simultaneous_ratio: 0.8,
@@ -194,6 +199,7 @@ pub struct KeyDetector {
     last_descent: [f64; 5],
     lost_frames: usize,
     pending: [Option<(usize, DVec3, f64)>; 5],
+    lowest: [f64; 5],
 }
 
 impl KeyDetector {
@@ -208,6 +214,7 @@ impl KeyDetector {
             last_descent: [0.0; 5],
             lost_frames: 0,
             pending: [None; 5],
+            lowest: [f64::INFINITY; 5],
         }
     }
 
@@ -247,6 +254,8 @@ impl KeyDetector {
         }
         let p = &self.params;
         let mut candidates: Vec<(usize, f64)> = Vec::new();
+        let mut descents = [0.0; 5];
+        let mut falling = [false; 5];
         for (f, tip) in tips.iter().enumerate() {
             let h = self.keyboard.height(*tip);
             let hist = &mut self.history[f];
@@ -254,11 +263,22 @@ impl KeyDetector {
             if hist.len() > p.descent_frames + 1 {
                 hist.remove(0);
             }
-            if h > p.release_mm {
+            descents[f] = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
+            falling[f] = hist.len() < 2 || h < hist[hist.len() - 2];
+        }
+        for (f, tip) in tips.iter().enumerate() {
+            let h = self.keyboard.height(*tip);
+            // re-armed above the release height, or having risen `rearm_mm` from its lowest since the
+            // last press (a tracked fingertip's height can be biased by millimetres)
+            if h > p.release_mm || h > self.lowest[f] + p.rearm_mm {
                 self.armed[f] = true;
             }
-            if self.armed[f] && h < p.touch_mm {
-                let descent = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
+            self.lowest[f] = self.lowest[f].min(h);
+            if self.armed[f] && falling[f] && h < p.touch_mm {
+                // the finger's own descent: what the other fingers (the hand) did not do with it
+                let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
+                others.sort_by(|a, b| a.total_cmp(b));
+                let descent = descents[f] - others[others.len() / 2].max(0.0);
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
                 if descent >= p.min_descent_mm && spaced {
                     candidates.push((f, descent));
@@ -282,6 +302,7 @@ impl KeyDetector {
             }
             self.last_press[f] = Some(frame);
             self.last_descent[f] = descent;
+            self.lowest[f] = f64::INFINITY;
             self.pending[f] = Some((frame, tips[f], self.keyboard.height(tips[f])));
         }
         presses
