@@ -172,7 +172,7 @@ impl Segmenter {
             majority_3x3(&mut self.mask, &mut self.labels, w, h);
         }
         let (mut area, mut first) = self.keep_largest_component(w, h);
-        if self.params.cut_forearm && area > 0 && self.cut_forearm(w, h) {
+        if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h) {
             // the cut may leave crumbs of the arm: take the hand's component again
             (area, first) = self.keep_largest_component(w, h);
         }
@@ -268,7 +268,7 @@ impl Segmenter {
     /// the arm's axis runs from there to the mean of the mask's border pixels; pixels beyond the line
     /// across that axis at `wrist_of_palm_radius` palm radii are removed. Returns whether it ran (and so
     /// used `labels` as scratch: the component must be taken again).
-    fn cut_forearm(&mut self, w: usize, h: usize) -> bool {
+    fn cut_forearm(&mut self, depth: &[u16], w: usize, h: usize) -> bool {
         let on_border = |i: usize| {
             let (x, y) = (i % w, i / w);
             x == 0 || y == 0 || x + 1 == w || y + 1 == h
@@ -314,7 +314,13 @@ impl Segmenter {
                 d[i] = v;
             }
         }
+        // the palm is the widest part in millimetres, not in pixels (a forearm nearer the camera, in a
+        // tilted view, can be wider in the image: the distance times the depth compares in mm), and it
+        // lies more than two of its radii from where the arm crosses the border (a foreshortened palm
+        // can be as narrow as the arm)
         let mut best = (0u32, 0usize);
+        let mut best_mm = 0.0f64;
+        let (ex, ey) = (bx / nb as f64, by / nb as f64);
         for y in (0..h).rev() {
             for x in (0..w).rev() {
                 let i = y * w + x;
@@ -338,7 +344,10 @@ impl Segmenter {
                     }
                 }
                 d[i] = v;
-                if v > best.0 {
+                let mm = v as f64 * depth[i].max(1) as f64;
+                let from_border = (x as f64 - ex).hypot(y as f64 - ey);
+                if mm > best_mm && from_border > 2.0 * v as f64 / 3.0 {
+                    best_mm = mm;
                     best = (v, i);
                 }
             }
