@@ -61,6 +61,9 @@ pub struct TrackerParams {
     pub carry_weight: f64,
     /// Weight of the free-space term (model outline over pixels that see the desk) in levels 2 and 3.
     pub free_weight: f64,
+    /// Free space is where the measurement lies less than this above the plane (mm; the
+    /// segmentation's margin; 2 mm was tried and made the suite worse: desk noise became "hand").
+    pub free_below_mm: f64,
     /// Weight of the model-to-data depth term (visible skin vs the measured depth) in level 3.
     pub depth_weight: f64,
     /// Temporal prior: mm² per rad² on the joint angles, per mm² on the translation, and mm² per rad²
@@ -90,6 +93,7 @@ impl Default for TrackerParams {
             carry_weight: 0.3,
             free_weight: 1.0,
             depth_weight: 1.0,
+            free_below_mm: 5.0,
             prior: [1.0, 0.0, 2.0],
             lost_error_mm: 8.0,
             velocity_damping: 0.5,
@@ -1175,8 +1179,7 @@ impl Tracker {
         }
         self.frame_depth.clear();
         self.frame_depth.extend_from_slice(depth);
-        let above = self.params.features.segment.above_plane_mm;
-        self.free_space.compute(depth, &self.camera, features.plane, above, (x0, y0, x1, y1), 60);
+        self.free_space.compute(depth, &self.camera, features.plane, self.params.free_below_mm, (x0, y0, x1, y1), 60);
         let c = &self.camera;
         self.silhouette_pixels.clear();
         if self.params.whole_contour {
