@@ -1,8 +1,6 @@
 //! The MLFM tracker (Du & Charbon, HSI 2008, §IV–V), the virtual keyboard, the sequence format and the
 //! `mlfm` command line.
 //!
-//! - [`fit_polygon_level`]: the skinned surface fitted to 3D samples by SCG, nearest-vertex pairs drawn
-//!   again every iteration, Huber loss, joint limits as bounds.
 //! - [`Tracker`]: the multi-level tracker — skeletal, ellipsoid and polygon levels bottom-up per frame,
 //!   temporal prediction, automatic start, failure detection and recovery.
 //! - [`keyboard`]: the ANSI QWERTY layout on a plane, key-press detection from fingertip trajectories,
@@ -17,11 +15,9 @@ pub mod freespace;
 pub mod keyboard;
 pub mod pipeline;
 pub mod plot;
-mod polygon;
 pub mod sequence;
 pub mod synth;
 mod track;
 
 pub use keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, finger_for_key};
-pub use polygon::{PolygonFit, PolygonParams, fit_polygon_level};
 pub use track::{FrameFit, FrameStatus, Tracker, TrackerParams};

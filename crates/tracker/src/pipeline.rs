@@ -84,7 +84,7 @@ pub fn hand_shape(side: Side, hand_length_mm: f64) -> Result<HandShape> {
 
 /// Estimates the hand's length from the first frames: models of 0.85–1.15× the default length are
 /// each tracked over up to `FRAMES` frames that show a hand, and the length whose fits explain the
-/// frames best (least mean [`Tracker::fit_score`]) wins; then once more at ±2.5 % around it. Returns
+/// frames best (least mean [`Tracker::fit_score`]) wins; then refined at ±3.5 % and ±1.75 % around it. Returns
 /// the length and every (length, score) tried.
 pub fn estimate_hand_length(
     frames: &[Vec<u16>],
@@ -119,11 +119,14 @@ pub fn estimate_hand_length(
         }
     }
     if best.1.is_finite() {
-        for factor in [-0.035, 0.035] {
-            let l = best.0 * (1.0 + factor);
-            let s = score_of(l)?;
-            if s < best.1 {
-                best = (l, s);
+        for step in [0.035, 0.0175] {
+            let centre = best.0;
+            for factor in [-step, step] {
+                let l = centre * (1.0 + factor);
+                let s = score_of(l)?;
+                if s < best.1 {
+                    best = (l, s);
+                }
             }
         }
     } else {

@@ -55,6 +55,13 @@ fn write_track_eval_and_survive_bad_frames() {
     let eval = evaluate(&seq, &out).unwrap();
     assert_eq!(eval.frames, synth.len());
     assert!(eval.tracked > 0 && eval.all[0].is_finite());
+    // honest tolerances for one short sequence (the suite's figures are in docs/RESULTS.md): the
+    // generating hand differs from the model, two frames are missing
+    println!("{}", eval.to_json());
+    let success_15 = eval.success.iter().find(|s| s.0 == 15.0).map_or(0.0, |s| s.1);
+    assert!(eval.all[1] < 8.0, "median fingertip error {} mm", eval.all[1]);
+    assert!(success_15 > 0.8, "frames under 15 mm: {success_15}");
+    assert_eq!(eval.keys.2, 1);
     assert!(out.join("success.png").exists());
     // bad camera.json: a clear error naming the file
     std::fs::write(seq.join("camera.json"), r#"{"width": 640, "height": -1}"#).unwrap();
