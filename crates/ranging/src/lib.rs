@@ -1,9 +1,41 @@
 //! Colour-stripe structured-light ranging (Du & Charbon, HSI 2008, §II.C, after Forster 2005; decoding
-//! after Zhang, Curless & Seitz 2002). Not written yet; this map states the plan (issue 4).
+//! after Zhang, Curless & Seitz 2002). In progress (issue 4). What exists:
 //!
-//! - rig: camera and projector pinhole models with radial–tangential distortion and
-//!   `projector_from_camera`, read from the rig JSON of `shared/docs/rig-format.md`;
-//! - patterns: De Bruijn stripe codes (k colours, window n) and explicit colour lists;
-//! - simulation: the camera image of a lit scene with shadows, albedo, crosstalk, blur, noise, gamma;
-//! - decoding: colour classification, sub-pixel stripe edges, stripe identity by multi-pass dynamic
-//!   programming, triangulation to z-depth with a confidence.
+//! - [`Device`]: a pinhole camera or projector with Bouguet's / OpenCV's radial–tangential distortion
+//!   and skew, projection and undistorted rays;
+//! - [`Rig`]: the rig JSON of `shared/docs/rig-format.md` (errors name the file and the field), and
+//!   triangulation of a camera pixel with the projector coordinate it sees (distortion of both devices
+//!   handled);
+//! - [`Pattern`], [`de_bruijn_stripes`]: colour-stripe slides, generated (unique windows, no equal
+//!   neighbours) or given as a colour list, validated.
+//!
+//! To come: the capture simulation (shadows, albedo, crosstalk, blur, noise, gamma), the decoder
+//! (colour classification, sub-pixel edges, stripe identity by dynamic programming), `mlfm range`.
+//!
+//! ```
+//! use glam::DVec3;
+//! use mlfm_ranging::Rig;
+//!
+//! let rig = Rig::parse_json(r#"{
+//!   "camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
+//!   "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
+//!   "projector_from_camera": {"rotation_vector": [0, -0.2, 0], "translation_mm": [-120, 0, 10]},
+//!   "pattern": {"orientation": "vertical", "stripe_width_px": 4, "offset_px": 0,
+//!               "de_bruijn": {"colors": 7, "window": 4}}}"#)?;
+//! let point = DVec3::new(20.0, -10.0, 500.0);
+//! let column = rig.projector_coordinate(point).unwrap();
+//! let pixel = rig.camera.project(point);
+//! let back = rig.triangulate(pixel, column, 200.0, 1500.0).unwrap();
+//! assert!(back.distance(point) < 1e-6);
+//! # Ok::<(), String>(())
+//! ```
+
+mod device;
+mod error;
+mod pattern;
+mod rig;
+
+pub use device::Device;
+pub use error::Error;
+pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};
+pub use rig::Rig;

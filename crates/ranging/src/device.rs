@@ -1,0 +1,90 @@
+//! A pinhole device (camera or projector) with Bouguet's / OpenCV's radial–tangential distortion
+//! `[k1, k2, p1, p2, k3]` and skew `alpha_c`, as calibration toolboxes print them.
+
+use glam::{DVec2, DVec3};
+
+/// Intrinsics of one device, in pixels, for images of `width`×`height`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Device {
+    /// Image width the intrinsics belong to.
+    pub width: usize,
+    /// Image height.
+    pub height: usize,
+    /// Focal length along x (px).
+    pub fx: f64,
+    /// Focal length along y (px).
+    pub fy: f64,
+    /// Principal point x (px).
+    pub cx: f64,
+    /// Principal point y (px).
+    pub cy: f64,
+    /// Skew coefficient (Bouguet's `alpha_c`, multiplies fx).
+    pub skew: f64,
+    /// `[k1, k2, p1, p2, k3]` on normalised coordinates.
+    pub distortion: [f64; 5],
+}
+
+impl Device {
+    /// An ideal pinhole device.
+    pub fn pinhole(width: usize, height: usize, fx: f64, fy: f64, cx: f64, cy: f64) -> Device {
+        Device { width, height, fx, fy, cx, cy, skew: 0.0, distortion: [0.0; 5] }
+    }
+
+    /// Whether every number is finite and the focal lengths positive; the error says what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.width == 0 || self.height == 0 || self.width > 1 << 15 || self.height > 1 << 15 {
+            return Err(format!("image size {}×{} is not positive or too large", self.width, self.height));
+        }
+        let numbers = [self.fx, self.fy, self.cx, self.cy, self.skew];
+        if numbers.iter().chain(&self.distortion).any(|v| !v.is_finite()) {
+            return Err("intrinsics and distortion must be finite numbers".into());
+        }
+        if self.fx <= 0.0 || self.fy <= 0.0 {
+            return Err(format!("focal lengths must be positive, got fx {} fy {}", self.fx, self.fy));
+        }
+        Ok(())
+    }
+
+    /// Distorts normalised coordinates (x/z, y/z).
+    pub fn distort(&self, n: DVec2) -> DVec2 {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let r2 = n.length_squared();
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        DVec2::new(
+            n.x * radial + 2.0 * p1 * n.x * n.y + p2 * (r2 + 2.0 * n.x * n.x),
+            n.y * radial + p1 * (r2 + 2.0 * n.y * n.y) + 2.0 * p2 * n.x * n.y,
+        )
+    }
+
+    /// Pixel of a point in the device's frame (z > 0), distortion applied.
+    pub fn project(&self, p: DVec3) -> DVec2 {
+        let d = self.distort(DVec2::new(p.x / p.z, p.y / p.z));
+        DVec2::new(self.fx * (d.x + self.skew * d.y) + self.cx, self.fy * d.y + self.cy)
+    }
+
+    /// Undistorted normalised coordinates of a pixel (the distortion inverted by fixed-point
+    /// iteration, as OpenCV's `undistortPoints` does; converges for the distortions of real lenses).
+    pub fn normalise(&self, pixel: DVec2) -> DVec2 {
+        let y = (pixel.y - self.cy) / self.fy;
+        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
+        let distorted = DVec2::new(x, y);
+        if self.distortion == [0.0; 5] {
+            return distorted;
+        }
+        let mut n = distorted;
+        for _ in 0..40 {
+            let error = self.distort(n) - distorted;
+            n -= error;
+            if error.length_squared() < 1e-24 {
+                break;
+            }
+        }
+        n
+    }
+
+    /// The viewing ray of a pixel in the device's frame, scaled to z = 1.
+    pub fn ray(&self, pixel: DVec2) -> DVec3 {
+        let n = self.normalise(pixel);
+        DVec3::new(n.x, n.y, 1.0)
+    }
+}

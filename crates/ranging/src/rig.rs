@@ -1,0 +1,187 @@
+//! The projector–camera rig of shared/docs/rig-format.md: two devices, `projector_from_camera`, the
+//! pattern; and triangulation of a camera pixel with the projector coordinate it sees.
+
+use glam::{DAffine3, DVec2, DVec3};
+use mlfm_kinematics::so3;
+
+use crate::{Device, Error, Orientation, Pattern, parse_hex_color};
+
+/// A calibrated rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rig {
+    /// The colour camera.
+    pub camera: Device,
+    /// The projector.
+    pub projector: Device,
+    /// `X_projector = R X_camera + t` (mm).
+    pub projector_from_camera: DAffine3,
+    /// The slide.
+    pub pattern: Pattern,
+}
+
+fn field<'a>(v: &'a serde_json::Value, key: &str) -> Result<&'a serde_json::Value, String> {
+    v.get(key).ok_or_else(|| format!("missing field \"{key}\""))
+}
+
+fn number(v: &serde_json::Value, key: &str) -> Result<f64, String> {
+    field(v, key)?.as_f64().filter(|x| x.is_finite()).ok_or_else(|| format!("\"{key}\" must be a finite number"))
+}
+
+fn numbers<const N: usize>(v: &serde_json::Value, key: &str) -> Result<[f64; N], String> {
+    let a =
+        field(v, key)?.as_array().filter(|a| a.len() == N).ok_or_else(|| format!("\"{key}\" must hold {N} numbers"))?;
+    let mut out = [0.0; N];
+    for (o, x) in out.iter_mut().zip(a) {
+        *o = x
+            .as_f64()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| format!("\"{key}\" holds a value that is not a finite number"))?;
+    }
+    Ok(out)
+}
+
+fn size(v: &serde_json::Value, key: &str) -> Result<usize, String> {
+    field(v, key)?
+        .as_u64()
+        .filter(|n| *n > 0 && *n <= 1 << 15)
+        .map(|n| n as usize)
+        .ok_or_else(|| format!("\"{key}\" must be a positive integer"))
+}
+
+fn device(v: &serde_json::Value, name: &str) -> Result<Device, String> {
+    let d = field(v, name)?;
+    let in_device = |e: String| format!("{name}: {e}");
+    let skew = if d.get("skew").is_some() { number(d, "skew").map_err(in_device)? } else { 0.0 };
+    let distortion =
+        if d.get("distortion").is_some() { numbers::<5>(d, "distortion").map_err(in_device)? } else { [0.0; 5] };
+    let device = Device {
+        width: size(d, "width").map_err(in_device)?,
+        height: size(d, "height").map_err(in_device)?,
+        fx: number(d, "fx").map_err(in_device)?,
+        fy: number(d, "fy").map_err(in_device)?,
+        cx: number(d, "cx").map_err(in_device)?,
+        cy: number(d, "cy").map_err(in_device)?,
+        skew,
+        distortion,
+    };
+    device.validate().map_err(in_device)?;
+    Ok(device)
+}
+
+fn pattern(v: &serde_json::Value) -> Result<Pattern, String> {
+    let p = field(v, "pattern")?;
+    let in_pattern = |e: String| format!("pattern: {e}");
+    let orientation = match field(p, "orientation").map_err(in_pattern)?.as_str() {
+        Some("vertical") => Orientation::Vertical,
+        Some("horizontal") => Orientation::Horizontal,
+        other => return Err(format!("pattern: \"orientation\" must be \"vertical\" or \"horizontal\", got {other:?}")),
+    };
+    let width = size(p, "stripe_width_px").map_err(in_pattern)?;
+    let offset = p.get("offset_px").map_or(Ok(0), |o| {
+        o.as_u64().map(|o| o as usize).ok_or("pattern: \"offset_px\" must be a non-negative integer".to_string())
+    })?;
+    if let Some(g) = p.get("de_bruijn") {
+        let k = size(g, "colors").map_err(in_pattern)?;
+        let window = size(g, "window").map_err(in_pattern)?;
+        return Pattern::generated(orientation, width, offset, k, window).map_err(in_pattern);
+    }
+    let colors = field(p, "colors")
+        .map_err(in_pattern)?
+        .as_array()
+        .ok_or("pattern: \"colors\" must be a list of \"#RRGGBB\"")?
+        .iter()
+        .map(|c| c.as_str().ok_or("a colour is not a string".to_string()).and_then(parse_hex_color))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(in_pattern)?;
+    let window = p.get("window").and_then(|w| w.as_u64()).map_or(3, |w| w as usize);
+    let pattern = Pattern { orientation, stripe_width_px: width, offset_px: offset, colors };
+    pattern.validate(window).map_err(in_pattern)?;
+    Ok(pattern)
+}
+
+impl Rig {
+    /// Parses the text of a rig JSON; the error says what is wrong.
+    pub fn parse_json(text: &str) -> Result<Rig, String> {
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
+        let camera = device(&v, "camera")?;
+        let projector = device(&v, "projector")?;
+        let t = field(&v, "projector_from_camera")?;
+        let r = numbers::<3>(t, "rotation_vector").map_err(|e| format!("projector_from_camera: {e}"))?;
+        let tr = numbers::<3>(t, "translation_mm").map_err(|e| format!("projector_from_camera: {e}"))?;
+        let rotation = so3::exp(DVec3::from_array(r));
+        let projector_from_camera = DAffine3 { matrix3: rotation, translation: DVec3::from_array(tr) };
+        let pattern = pattern(&v)?;
+        let extent = match pattern.orientation {
+            Orientation::Vertical => projector.width,
+            Orientation::Horizontal => projector.height,
+        };
+        let end = pattern.offset_px + pattern.colors.len() * pattern.stripe_width_px;
+        if end > extent {
+            return Err(format!(
+                "pattern: {} stripes of {} px from {} end at {end}, beyond the projector's {extent} px",
+                pattern.colors.len(),
+                pattern.stripe_width_px,
+                pattern.offset_px
+            ));
+        }
+        if DVec3::from_array(tr).length() < 1.0 {
+            return Err("projector_from_camera: a baseline under 1 mm cannot triangulate".into());
+        }
+        Ok(Rig { camera, projector, projector_from_camera, pattern })
+    }
+
+    /// Reads a rig file; errors name it.
+    pub fn read(path: &std::path::Path) -> Result<Rig, Error> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::File { path: path.display().to_string(), what: format!("cannot read: {e}") })?;
+        Rig::parse_json(&text).map_err(|what| Error::File { path: path.display().to_string(), what })
+    }
+
+    /// The projector's coordinate along the coded axis (pixels) of a camera-frame point, `None` behind
+    /// the projector.
+    pub fn projector_coordinate(&self, p_camera: DVec3) -> Option<f64> {
+        let p = self.projector_from_camera.transform_point3(p_camera);
+        if p.z <= 1e-9 {
+            return None;
+        }
+        let px = self.projector.project(p);
+        Some(match self.pattern.orientation {
+            Orientation::Vertical => px.x,
+            Orientation::Horizontal => px.y,
+        })
+    }
+
+    /// The camera-frame point on the viewing ray of camera pixel `pixel` whose projector coordinate is
+    /// `coordinate` (a stripe edge or centre), between `z_min` and `z_max` mm; `None` where the ray
+    /// never meets it there. Distortion of both devices is handled: the ray is undistorted, and the
+    /// projector coordinate along it is solved for by bisection (it is monotonic along a ray over the
+    /// depths a rig sees, except where the ray is parallel to the stripe planes).
+    pub fn triangulate(&self, pixel: DVec2, coordinate: f64, z_min: f64, z_max: f64) -> Option<DVec3> {
+        let ray = self.camera.ray(pixel);
+        let f = |z: f64| self.projector_coordinate(ray * z).map(|c| c - coordinate);
+        let (mut lo, mut hi) = (z_min, z_max);
+        let (mut flo, fhi) = (f(lo)?, f(hi)?);
+        if flo.signum() == fhi.signum() {
+            return None;
+        }
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            let fm = f(mid)?;
+            if fm.signum() == flo.signum() {
+                lo = mid;
+                flo = fm;
+            } else {
+                hi = mid;
+            }
+            if hi - lo < 1e-7 {
+                break;
+            }
+        }
+        Some(ray * (0.5 * (lo + hi)))
+    }
+
+    /// The camera from projector transform.
+    pub fn camera_from_projector(&self) -> DAffine3 {
+        self.projector_from_camera.inverse()
+    }
+}

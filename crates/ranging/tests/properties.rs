@@ -1,0 +1,105 @@
+//! Property tests: generated patterns, distortion round trips, projector–camera triangulation, and the
+//! rig reader on bad input.
+#![allow(clippy::unwrap_used)]
+
+use glam::DVec3;
+use mlfm_ranging::{Device, Orientation, Pattern, Rig, de_bruijn, de_bruijn_stripes};
+use proptest::prelude::*;
+
+fn rig_json(distortion: [f64; 5], rotation: [f64; 3], translation: [f64; 3], pattern: &str) -> String {
+    format!(
+        r#"{{"camera": {{"width": 640, "height": 480, "fx": 575, "fy": 570, "cx": 319.5, "cy": 239.5, "skew": 0.001, "distortion": {:?}}},
+            "projector": {{"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5, "distortion": {:?}}},
+            "projector_from_camera": {{"rotation_vector": {:?}, "translation_mm": {:?}}},
+            "pattern": {pattern}}}"#,
+        distortion,
+        distortion.map(|d| d * 0.5),
+        rotation,
+        translation
+    )
+}
+
+const GENERATED: &str =
+    r#"{"orientation": "vertical", "stripe_width_px": 4, "offset_px": 8, "de_bruijn": {"colors": 7, "window": 4}}"#;
+
+proptest! {
+    /// De Bruijn B(k, n) holds every word of length n exactly once (cyclically).
+    #[test]
+    fn de_bruijn_holds_every_word_once(k in 2usize..6, n in 1usize..5) {
+        let s = de_bruijn(k, n);
+        prop_assert_eq!(s.len(), k.pow(n as u32));
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..s.len() {
+            let word: Vec<usize> = (0..n).map(|j| s[(i + j) % s.len()]).collect();
+            prop_assert!(seen.insert(word));
+        }
+    }
+
+    /// Generated stripes: unique windows, no equal neighbours, the documented length.
+    #[test]
+    fn generated_patterns_have_unique_windows(k in 3usize..8, window in 2usize..5) {
+        let stripes = de_bruijn_stripes(k, window).unwrap();
+        prop_assert_eq!(stripes.len(), (k - 1).pow(window as u32 - 1) + window - 1);
+        let p = Pattern::generated(Orientation::Vertical, 4, 0, k, window).unwrap();
+        prop_assert!(p.validate(window).is_ok());
+    }
+
+    /// Distortion round trip: the undistorted ray of a projected point points at it.
+    #[test]
+    fn project_then_ray(x in -0.5f64..0.5, y in -0.4f64..0.4, k1 in -0.3f64..0.3, k2 in -0.1f64..0.1,
+                        p1 in -0.005f64..0.005, p2 in -0.005f64..0.005) {
+        let d = Device { skew: 0.001, distortion: [k1, k2, p1, p2, 0.0], ..Device::pinhole(640, 480, 575.0, 570.0, 319.5, 239.5) };
+        let p = DVec3::new(x, y, 1.0) * 600.0;
+        let r = d.ray(d.project(p));
+        prop_assert!((r - DVec3::new(x, y, 1.0)).length() < 1e-9, "{r} vs {x} {y}");
+    }
+
+    /// Triangulation round trip for points both devices see, with distortion.
+    #[test]
+    fn triangulate_round_trip(x in -120f64..120.0, y in -90f64..90.0, z in 350f64..900.0, k1 in -0.2f64..0.2) {
+        let rig = Rig::parse_json(&rig_json([k1, 0.01, 0.001, -0.001, 0.0], [0.0, -0.2, 0.0], [-120.0, 0.0, 10.0], GENERATED)).unwrap();
+        let p = DVec3::new(x, y, z);
+        let column = rig.projector_coordinate(p).unwrap();
+        let back = rig.triangulate(rig.camera.project(p), column, 200.0, 1500.0).unwrap();
+        prop_assert!(back.distance(p) < 1e-4, "{back} vs {p}");
+    }
+
+    /// The rig reader never panics on arbitrary text.
+    #[test]
+    fn rig_reader_never_panics(text in ".{0,300}") {
+        let _ = Rig::parse_json(&text);
+    }
+}
+
+#[test]
+fn bad_rigs_are_explained() {
+    let ok = rig_json([0.0; 5], [0.0, -0.2, 0.0], [-120.0, 0.0, 10.0], GENERATED);
+    assert!(Rig::parse_json(&ok).is_ok());
+    let err = |text: &str| Rig::parse_json(text).unwrap_err();
+    assert!(err(&ok.replace("\"fx\": 575", "\"fx\": -5")).contains("camera: focal lengths must be positive"));
+    assert!(err(&ok.replace("\"fy\": 570, ", "")).contains("camera: missing field \"fy\""));
+    assert!(err(&ok.replace("[-120.0, 0.0, 10.0]", "[0.0, 0.0, 0.0]")).contains("baseline"));
+    let repeated = r##"{"orientation": "vertical", "stripe_width_px": 8, "colors": ["#FF0000", "#00FF00", "#0000FF", "#FF0000", "#00FF00", "#0000FF"]}"##;
+    assert!(err(&rig_json([0.0; 5], [0.0, -0.2, 0.0], [-120.0, 0.0, 10.0], repeated)).contains("repeat"));
+    let neighbours =
+        r##"{"orientation": "vertical", "stripe_width_px": 8, "colors": ["#FF0000", "#FF0000", "#0000FF"]}"##;
+    assert!(err(&rig_json([0.0; 5], [0.0, -0.2, 0.0], [-120.0, 0.0, 10.0], neighbours)).contains("same colour"));
+    let wide = r#"{"orientation": "vertical", "stripe_width_px": 30, "de_bruijn": {"colors": 7, "window": 4}}"#;
+    assert!(err(&rig_json([0.0; 5], [0.0, -0.2, 0.0], [-120.0, 0.0, 10.0], wide)).contains("beyond the projector"));
+    assert!(err("{").contains("JSON"));
+    let file = std::env::temp_dir().join(format!("mlfm-rig-missing-{}.json", std::process::id()));
+    let e = Rig::read(&file).unwrap_err().to_string();
+    assert!(e.contains("mlfm-rig-missing") && e.contains("cannot read"), "{e}");
+}
+
+#[test]
+fn stripes_and_edges_agree() {
+    let p = Pattern::generated(Orientation::Horizontal, 6, 10, 5, 3).unwrap();
+    for i in 0..p.colors.len() {
+        let centre = p.edge(i) + 3.0;
+        assert_eq!(p.stripe_at(centre), Some(i));
+        assert_eq!(p.stripe_at(p.edge(i) + 0.01), Some(i));
+    }
+    assert_eq!(p.stripe_at(p.edge(0) - 0.01), None);
+    assert_eq!(p.stripe_at(p.edge(p.colors.len()) + 0.01), None);
+}
