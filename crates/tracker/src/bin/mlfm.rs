@@ -115,11 +115,15 @@ fn demo(out: &Path) -> Result<()> {
     let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut presses = Vec::new();
     let mut poses = Vec::new();
+    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
     let show = synth.len() / 2;
     for i in 0..synth.len() {
         let depth = synth.render_frame(i, &mut clean);
         let fit = tracker.track(&depth)?;
         ms.push(fit.ms[4].1);
+        for (k, (_, v)) in fit.ms.iter().enumerate() {
+            stages[k].push(*v);
+        }
         let usable = !matches!(fit.status, FrameStatus::Lost | FrameStatus::NoHand);
         presses.extend(detector.push(i, fit.fingertips.as_ref().filter(|_| usable)));
         poses.push(fit.pose.filter(|_| usable));
@@ -143,6 +147,14 @@ fn demo(out: &Path) -> Result<()> {
     presses.extend(detector.finish());
     ms.sort_by(|a, b| a.total_cmp(b));
     let median_ms = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+    let per_stage: Vec<String> = ["features", "skeletal", "ellipsoid", "polygon", "total"]
+        .iter()
+        .zip(stages.iter_mut())
+        .map(|(name, v)| {
+            v.sort_by(|a, b| a.total_cmp(b));
+            format!("{name} {:.1}", v.get(v.len() / 2).copied().unwrap_or(f64::NAN))
+        })
+        .collect();
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     let typed = typed_text(&presses);
     let truth: String = synth.events.iter().map(|e| e.key).collect();
@@ -155,6 +167,7 @@ fn demo(out: &Path) -> Result<()> {
     let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
     let cer = character_error_rate(&typed, &truth);
     println!("typed {typed:?}, truth {truth:?}");
+    println!("median ms per frame by stage: {}", per_stage.join(", "));
     println!(
         "{} frames: mean fingertip error {:.1} mm, mean data-to-model distance {:.2} mm, key F1 {f1:.2}, CER {cer:.2}, \
          median {median_ms:.1} ms per frame",
