@@ -71,6 +71,72 @@ impl Scene {
         self.planes.push(plane);
         self
     }
+
+    /// The nearest hit of the ray `origin + t·dir` (any origin, e.g. a projector's centre; `dir`
+    /// need not be unit) with `t` in (0, `t_max`): its parameter, label (as in [`render`]) and unit
+    /// surface normal facing the ray.
+    pub fn cast(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
+        let mut best = self.cast_planes(origin, dir, t_max);
+        let mut limit = best.map_or(t_max, |h| h.t);
+        if let Some(ellipsoids) = &self.ellipsoids {
+            for e in &ellipsoids.items {
+                if let Some(t) = e.ray_hit(origin, dir, 1e-9, limit) {
+                    limit = t;
+                    // the normal: the unit sphere's, mapped by the inverse transpose
+                    let s = e.unit_from_camera.transform_point3(origin + dir * t);
+                    let n = (e.unit_from_camera.matrix3.transpose() * s).normalize_or_zero();
+                    let n = if n.dot(dir) > 0.0 { -n } else { n };
+                    best = Some(Hit { t, label: 1 + e.spec.segment.index() as u8, normal: n });
+                }
+            }
+        }
+        if let Some((mesh, labels)) = &self.mesh {
+            let ray = Ray::new(origin.as_vec3(), dir.as_vec3());
+            let max = if limit.is_finite() { limit as f32 } else { f32::MAX };
+            if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, max, true) {
+                let t = hit.time_of_impact as f64;
+                if t > 1e-6 && t < limit {
+                    let tri = hit.feature.unwrap_face() as usize;
+                    let n = hit.normal.as_dvec3().normalize_or_zero();
+                    let n = if n.dot(dir) > 0.0 { -n } else { n };
+                    best =
+                        Some(Hit { t, label: labels.get(tri % labels.len().max(1)).copied().unwrap_or(1), normal: n });
+                }
+            }
+        }
+        best
+    }
+}
+
+impl Scene {
+    /// The nearest hit among the planes only (see [`Scene::cast`]).
+    pub fn cast_planes(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
+        let mut best: Option<Hit> = None;
+        let mut limit = t_max;
+        for (k, plane) in self.planes.iter().enumerate() {
+            let denom = plane.normal.dot(dir);
+            if denom.abs() > 1e-12 {
+                let t = (plane.offset - plane.normal.dot(origin)) / denom;
+                if t > 1e-9 && t < limit {
+                    limit = t;
+                    let n = if denom > 0.0 { -plane.normal } else { plane.normal };
+                    best = Some(Hit { t, label: PLANE_LABEL + k as u8, normal: n });
+                }
+            }
+        }
+        best
+    }
+}
+
+/// A ray's hit in a [`Scene`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Ray parameter.
+    pub t: f64,
+    /// What was hit (labels as in [`render`]).
+    pub label: u8,
+    /// Unit surface normal, facing the ray's origin.
+    pub normal: DVec3,
 }
 
 /// A depth image (mm, 0 = nothing hit) and its labels, row-major.
@@ -99,38 +165,13 @@ pub fn render_into(scene: &Scene, camera: &PinholeCamera, parallel: bool, out: &
     let render_row = |row: usize, depth: &mut [f32], labels: &mut [u8]| {
         for col in 0..w {
             let dir = camera.ray(col as f64, row as f64);
-            let mut best = f64::INFINITY;
-            let mut label = 0u8;
-            for (k, plane) in scene.planes.iter().enumerate() {
-                let denom = plane.normal.dot(dir);
-                if denom.abs() > 1e-12 {
-                    let t = plane.offset / denom;
-                    if t > 0.0 && t < best {
-                        best = t;
-                        label = PLANE_LABEL + k as u8;
-                    }
-                }
-            }
             let in_box = hand_box.is_some_and(|(c0, c1, r0, r1)| col >= c0 && col <= c1 && row >= r0 && row <= r1);
-            if in_box {
-                if let Some(ellipsoids) = &scene.ellipsoids {
-                    for e in &ellipsoids.items {
-                        if let Some(t) = e.ray_hit(DVec3::ZERO, dir, 0.0, best) {
-                            best = t;
-                            label = 1 + e.spec.segment.index() as u8;
-                        }
-                    }
-                }
-                if let Some((mesh, labels)) = &scene.mesh {
-                    let ray = Ray::new(Vec3::ZERO, dir.as_vec3());
-                    let max = if best.is_finite() { best as f32 } else { f32::MAX };
-                    if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, max, true) {
-                        best = hit.time_of_impact as f64;
-                        let tri = hit.feature.unwrap_face() as usize;
-                        label = labels.get(tri % labels.len().max(1)).copied().unwrap_or(1);
-                    }
-                }
-            }
+            let hit = if in_box {
+                scene.cast(DVec3::ZERO, dir, f64::INFINITY)
+            } else {
+                scene.cast_planes(DVec3::ZERO, dir, f64::INFINITY)
+            };
+            let (best, label) = hit.map_or((f64::INFINITY, 0), |h| (h.t, h.label));
             // dir has z = 1, so the ray parameter is the z-depth
             depth[col] = if best.is_finite() { best as f32 } else { 0.0 };
             labels[col] = if best.is_finite() { label } else { 0 };

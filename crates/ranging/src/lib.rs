@@ -9,8 +9,12 @@
 //! - [`Pattern`], [`de_bruijn_stripes`]: colour-stripe slides, generated (unique windows, no equal
 //!   neighbours) or given as a colour list, validated.
 //!
-//! To come: the capture simulation (shadows, albedo, crosstalk, blur, noise, gamma), the decoder
-//! (colour classification, sub-pixel edges, stripe identity by dynamic programming), `mlfm range`.
+//! - [`simulate`]: the camera image of a scene lit by the projector — projector shadows, ambient,
+//!   albedo, colour crosstalk, defocus, shot and read noise, gamma, 8 bits — with the true depth and
+//!   stripe per pixel.
+//!
+//! To come: the decoder (colour classification, sub-pixel edges, stripe identity by dynamic
+//! programming), `mlfm range`.
 //!
 //! ```
 //! use glam::DVec3;
@@ -34,8 +38,10 @@ mod device;
 mod error;
 mod pattern;
 mod rig;
+mod simulate;
 
 pub use device::Device;
 pub use error::Error;
 pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};
 pub use rig::Rig;
+pub use simulate::{Capture, CaptureParams, simulate};

@@ -103,3 +103,48 @@ fn stripes_and_edges_agree() {
     assert_eq!(p.stripe_at(p.edge(0) - 0.01), None);
     assert_eq!(p.stripe_at(p.edge(p.colors.len()) + 0.01), None);
 }
+
+/// A small capture: a ball in front of a wall. Lit pixels carry the stripe their true point projects
+/// to, the ball casts a shadow on the wall, and the stripes show in the image.
+#[test]
+fn simulated_capture_is_consistent() {
+    use glam::{DAffine3, DVec2};
+    use mlfm_kinematics::Segment;
+    use mlfm_models::{EllipsoidSpec, Plane, PosedEllipsoid, PosedEllipsoids, Scene};
+    use mlfm_ranging::{CaptureParams, simulate};
+    let rig = Rig::parse_json(
+        r#"{"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150, "cx": 79.5, "cy": 59.5},
+            "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
+            "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
+            "pattern": {"orientation": "vertical", "stripe_width_px": 4, "offset_px": 74,
+                        "de_bruijn": {"colors": 7, "window": 4}}}"#,
+    )
+    .unwrap();
+    let spec = EllipsoidSpec { segment: Segment::Palm, center: DVec3::ZERO, radii: DVec3::splat(40.0) };
+    let camera_from_unit = DAffine3::from_translation(DVec3::new(0.0, 0.0, 420.0)) * spec.segment_from_unit();
+    let ball = PosedEllipsoid { spec, camera_from_unit, unit_from_camera: camera_from_unit.inverse() };
+    let scene = Scene::default()
+        .with_ellipsoids(PosedEllipsoids { items: vec![ball] })
+        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::NEG_Z));
+    let capture = simulate(&rig, &scene, &CaptureParams::default());
+    let (mut lit, mut shadow) = (0, 0);
+    for y in 0..120 {
+        for x in 0..160 {
+            let i = y * 160 + x;
+            let z = capture.depth[i] as f64;
+            assert!(z > 0.0);
+            let p = rig.camera.ray(DVec2::new(x as f64, y as f64)) * z;
+            let s = capture.stripe[i];
+            if s >= 0 {
+                lit += 1;
+                let c = rig.projector_coordinate(p).unwrap();
+                assert_eq!(rig.pattern.stripe_at(c), Some(s as usize), "pixel ({x}, {y})");
+            } else if z > 550.0 && rig.pattern.stripe_at(rig.projector_coordinate(p).unwrap()).is_some() {
+                shadow += 1; // a wall point inside the stripes yet unlit: the ball's shadow
+            }
+        }
+    }
+    assert!(lit > 5000 && shadow > 100, "lit {lit}, shadow {shadow}");
+    let reds: Vec<u8> = capture.rgb.iter().map(|c| c[0]).collect();
+    assert!(reds.iter().max().unwrap() - reds.iter().min().unwrap() > 100);
+}
