@@ -13,8 +13,11 @@
 //!   albedo, colour crosstalk, defocus, shot and read noise, gamma, 8 bits — with the true depth and
 //!   stripe per pixel.
 //!
-//! To come: the decoder (colour classification, sub-pixel edges, stripe identity by dynamic
-//! programming), `mlfm range`.
+//! - [`decode`]: a first decoder from the image and the rig alone — colour classification by the
+//!   brightest channel, runs along rows, stripe identity by window votes, sub-pixel edges,
+//!   triangulation, interpolation between edges (docs/RANGING.md has its figures).
+//!
+//! To come: horizontal stripes, colour calibration, `mlfm range`.
 //!
 //! ```
 //! use glam::DVec3;
@@ -34,12 +37,14 @@
 //! # Ok::<(), String>(())
 //! ```
 
+mod decode;
 mod device;
 mod error;
 mod pattern;
 mod rig;
 mod simulate;
 
+pub use decode::{DecodeParams, Decoded, decode, depth_error};
 pub use device::Device;
 pub use error::Error;
 pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};

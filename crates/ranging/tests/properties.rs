@@ -113,11 +113,11 @@ fn simulated_capture_is_consistent() {
     use mlfm_models::{EllipsoidSpec, Plane, PosedEllipsoid, PosedEllipsoids, Scene};
     use mlfm_ranging::{CaptureParams, simulate};
     let rig = Rig::parse_json(
-        r#"{"camera": {"width": 160, "height": 120, "fx": 150, "fy": 150, "cx": 79.5, "cy": 59.5},
+        r#"{"camera": {"width": 320, "height": 240, "fx": 300, "fy": 300, "cx": 159.5, "cy": 119.5},
             "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
             "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
-            "pattern": {"orientation": "vertical", "stripe_width_px": 4, "offset_px": 74,
-                        "de_bruijn": {"colors": 7, "window": 4}}}"#,
+            "pattern": {"orientation": "vertical", "stripe_width_px": 24, "offset_px": 0,
+                        "de_bruijn": {"colors": 5, "window": 3}}}"#,
     )
     .unwrap();
     let spec = EllipsoidSpec { segment: Segment::Palm, center: DVec3::ZERO, radii: DVec3::splat(40.0) };
@@ -128,9 +128,9 @@ fn simulated_capture_is_consistent() {
         .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::NEG_Z));
     let capture = simulate(&rig, &scene, &CaptureParams::default());
     let (mut lit, mut shadow) = (0, 0);
-    for y in 0..120 {
-        for x in 0..160 {
-            let i = y * 160 + x;
+    for y in 0..240 {
+        for x in 0..320 {
+            let i = y * 320 + x;
             let z = capture.depth[i] as f64;
             assert!(z > 0.0);
             let p = rig.camera.ray(DVec2::new(x as f64, y as f64)) * z;
@@ -144,7 +144,29 @@ fn simulated_capture_is_consistent() {
             }
         }
     }
-    assert!(lit > 5000 && shadow > 100, "lit {lit}, shadow {shadow}");
+    assert!(lit > 20000 && shadow > 400, "lit {lit}, shadow {shadow}");
     let reds: Vec<u8> = capture.rgb.iter().map(|c| c[0]).collect();
     assert!(reds.iter().max().unwrap() - reds.iter().min().unwrap() > 100);
+    // decoded from the image and the rig alone: most lit pixels get a depth within a few mm
+    let params = mlfm_ranging::DecodeParams { window: 3, ..Default::default() };
+    let decoded = mlfm_ranging::decode(&rig, &capture.rgb, &params).unwrap();
+    let (error, coverage) = mlfm_ranging::depth_error(&decoded, &capture.depth, &capture.stripe);
+    println!("decoded: coverage {coverage:.3}, mean error {error:.2} mm");
+    assert!(coverage > 0.6 && error < 3.0, "coverage {coverage}, error {error} mm");
+    assert!(mlfm_ranging::decode(&rig, &capture.rgb[1..], &params).is_err());
+}
+
+proptest! {
+    /// Decoding never panics on arbitrary images.
+    #[test]
+    fn decoding_arbitrary_images_never_panics(pixels in proptest::collection::vec(proptest::array::uniform3(0u8..), 48 * 32)) {
+        let rig = Rig::parse_json(&format!(
+            r#"{{"camera": {{"width": 48, "height": 32, "fx": 50, "fy": 50, "cx": 23.5, "cy": 15.5}},
+                "projector": {{"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5}},
+                "projector_from_camera": {{"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]}},
+                "pattern": {GENERATED}}}"#
+        )).unwrap();
+        let decoded = mlfm_ranging::decode(&rig, &pixels, &mlfm_ranging::DecodeParams::default()).unwrap();
+        prop_assert!(decoded.depth.iter().all(|z| z.is_finite() && *z >= 0.0));
+    }
 }
