@@ -196,15 +196,15 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
 /// fraction of truly-lit pixels decoded.
 pub fn depth_error(decoded: &Decoded, truth: &[f32], lit: &[i32]) -> (f64, f64) {
     let (mut sum, mut n, mut lit_n, mut lit_decoded) = (0.0, 0usize, 0usize, 0usize);
-    for i in 0..truth.len().min(decoded.depth.len()) {
+    for (i, (z, t)) in decoded.depth.iter().zip(truth).enumerate() {
         if lit.get(i).is_some_and(|s| *s >= 0) {
             lit_n += 1;
-            if decoded.depth[i] > 0.0 {
+            if *z > 0.0 {
                 lit_decoded += 1;
             }
         }
-        if decoded.depth[i] > 0.0 && truth[i] > 0.0 {
-            sum += (decoded.depth[i] - truth[i]).abs() as f64;
+        if *z > 0.0 && *t > 0.0 {
+            sum += (z - t).abs() as f64;
             n += 1;
         }
     }
