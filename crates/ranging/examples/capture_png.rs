@@ -8,13 +8,12 @@ use mlfm_models::{HandModel, Plane, Scene};
 use mlfm_ranging::{CaptureParams, DecodeParams, Rig, decode, depth_error, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let rig = Rig::parse_json(
-        r#"{"camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
+    let rig_text = r#"{"camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
             "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
             "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
             "pattern": {"orientation": "vertical", "stripe_width_px": 8, "offset_px": 0,
-                        "de_bruijn": {"colors": 6, "window": 4}}}"#,
-    )?;
+                        "de_bruijn": {"colors": 6, "window": 4}}}"#;
+    let rig = Rig::parse_json(rig_text)?;
     let model = HandModel::new(&HandShape::default())?;
     let mut pose = HandPose::default();
     pose.set_translation(DVec3::new(0.0, 70.0, 470.0));
@@ -72,6 +71,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     });
     let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/stripes_capture.png");
     img.save(&out)?;
+    // the capture alone and its rig, for `mlfm range`
+    let dir = std::env::temp_dir();
+    let (w, h) = (capture.width as u32, capture.height as u32);
+    image::RgbImage::from_fn(w, h, |x, y| image::Rgb(capture.rgb[(y * w + x) as usize]))
+        .save(dir.join("mlfm_capture.png"))?;
+    std::fs::write(dir.join("mlfm_rig.json"), rig_text)?;
+    println!("wrote {} and {}", dir.join("mlfm_capture.png").display(), dir.join("mlfm_rig.json").display());
     println!("wrote {}", out.display());
     Ok(())
 }

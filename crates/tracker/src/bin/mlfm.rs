@@ -49,6 +49,17 @@ enum Command {
         /// The output folder of `mlfm track`.
         dir: PathBuf,
     },
+    /// Decode a colour-stripe capture (8-bit RGB PNG or JPEG) to a 16-bit depth PNG (mm) with the rig.
+    Range {
+        /// The camera image.
+        capture: PathBuf,
+        /// The rig (shared/docs/rig-format.md).
+        #[arg(long)]
+        rig: PathBuf,
+        /// The depth PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Extract the features of one depth frame (16-bit PNG, mm) and draw or print them.
     Features {
         /// The depth frame.
@@ -82,6 +93,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Features { depth, camera, out, json } => features(&depth, &camera, out.as_deref(), json),
         Command::Track { seq, out, hand, hand_length, overlay } => track(&seq, &out, &hand, hand_length, overlay),
         Command::Eval { seq, dir } => eval(&seq, &dir),
+        Command::Range { capture, rig, out } => range(&capture, &rig, &out),
     }
 }
 
@@ -344,5 +356,39 @@ fn eval(seq: &Path, dir: &Path) -> Result<()> {
     );
     println!("wrote {}", dir.join("success.png").display());
     println!("{}", e.to_json());
+    Ok(())
+}
+
+/// `mlfm range`: one capture to one depth frame.
+fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
+    let rig = mlfm_ranging::Rig::read(rig_path)?;
+    let image = image::open(capture).with_context(|| format!("{}: not a readable image", capture.display()))?;
+    let image::DynamicImage::ImageRgb8(rgb) = image else {
+        anyhow::bail!("{}: expected an 8-bit RGB image, got {:?}", capture.display(), image.color());
+    };
+    if (rgb.width() as usize, rgb.height() as usize) != (rig.camera.width, rig.camera.height) {
+        anyhow::bail!(
+            "{}: image is {}×{}, the rig's camera {}×{}",
+            capture.display(),
+            rgb.width(),
+            rgb.height(),
+            rig.camera.width,
+            rig.camera.height
+        );
+    }
+    let pixels: Vec<[u8; 3]> = rgb.pixels().map(|p| p.0).collect();
+    let t = Instant::now();
+    let decoded = mlfm_ranging::decode(&rig, &pixels, &mlfm_ranging::DecodeParams::default())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
+    let depth: Vec<u16> = decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect();
+    mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
+    let known = depth.iter().filter(|z| **z > 0).count();
+    println!(
+        "{}: {known} of {} pixels with depth in {:.0} ms; wrote {}",
+        capture.display(),
+        depth.len(),
+        t.elapsed().as_secs_f64() * 1e3,
+        out.display()
+    );
     Ok(())
 }
