@@ -34,7 +34,8 @@ enum Task {
         /// Size of the generating hand relative to the default 189 × 84 mm.
         #[arg(long, default_value_t = 1.0)]
         hand_scale: f64,
-        /// How depth is made: `direct` (rendered + sensor noise) or `stripes` (not yet available).
+        /// How depth is made: `direct` (rendered + sensor noise) or `stripes` (simulated colour-stripe
+        /// captures kept in color/, decoded by mlfm-ranging into depth/).
         #[arg(long, default_value = "direct")]
         ranging: String,
         /// typing | static | wave | occlusion.
@@ -77,15 +78,15 @@ fn run(cli: Cli) -> Result<()> {
             let Some(kind) = MotionKind::parse(&kind) else {
                 bail!("--kind must be typing, static, wave or occlusion, got {kind:?}");
             };
-            match ranging.as_str() {
-                "direct" => {}
-                "stripes" => bail!("--ranging stripes needs mlfm-ranging's decoder, which is not built yet (issue 4)"),
+            let stripes = match ranging.as_str() {
+                "direct" => false,
+                "stripes" => true,
                 other => bail!("--ranging must be direct or stripes, got {other:?}"),
-            }
+            };
             let params = SynthParams { text, seed, noise, hand_scale, kind, ..SynthParams::default() };
             let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
             let t = std::time::Instant::now();
-            synth.write(&out, |i, n| {
+            synth.write_as(&out, stripes, |i, n| {
                 if i % 10 == 0 || i == n {
                     eprint!("\rsynth: frame {i}/{n}");
                 }

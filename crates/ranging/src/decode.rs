@@ -4,15 +4,18 @@
 //! 1. **Colour classification robust to albedo and crosstalk**: undo the camera gamma, divide each
 //!    pixel by its brightest channel (the surface's albedo and the light's falloff scale all channels
 //!    alike), and threshold each channel at half: one of the seven binary colours. Pixels whose
-//!    brightest channel is under `min_signal` (shadow, black outside the slide) are unknown.
+//!    brightest channel is under `min_signal` (shadow, black outside the slide), or whose colour the
+//!    slide never shows (a blurred mix at a stripe edge), are unknown.
 //! 2. **Segments**: runs of one colour along a row, split at the colour edges; runs shorter than
 //!    `min_run_px` are dropped (blur mixes colours at edges).
 //! 3. **Stripe identity by windows and votes**: every `window` consecutive segments whose colours form
 //!    a window of the pattern (unique by construction) vote for their stripe indices; a segment takes
 //!    the index most windows give it. A missing, occluded or misread stripe only spoils the windows
-//!    that contain it; the others still vote. (In place of Zhang et al.'s multi-pass dynamic
-//!    programming: the windows are unique, so a vote needs no search, and consecutive segments must
-//!    agree, checked next.)
+//!    that contain it; the others still vote. Runs no window identifies (a finger narrower than a
+//!    window) take the index of the overlapping run of their colour in the row above or below, in a
+//!    pass down and a pass up (stripes run along columns). (In place of Zhang et al.'s multi-pass
+//!    dynamic programming: the windows are unique, so a vote needs no search; consecutive runs must
+//!    be consecutive stripes for an edge, checked next.)
 //! 4. **Edges to sub-pixel**: between consecutive segments whose indices are consecutive stripes, the
 //!    colour edge lies where the colour changes fastest — the peak of the colour gradient, refined by a
 //!    parabola through its three samples; its projector coordinate is the stripe edge's.
@@ -89,6 +92,7 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
     }
     let n = params.window.max(2);
     let codes: Vec<u8> = rig.pattern.colors.iter().map(|c| code_of(*c)).collect();
+    let used: u16 = codes.iter().map(|c| 1u16 << c).fold(0, |a, b| a | b);
     let mut windows = std::collections::HashMap::new();
     for (i, win) in codes.windows(n).enumerate() {
         windows.insert(win.to_vec(), i);
@@ -96,13 +100,16 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
     let linear = |v: u8| (v as f64 / 255.0).powf(params.gamma);
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
     let mut colors: Vec<Option<u8>> = Vec::with_capacity(w);
+    type Row = (Vec<(usize, usize, u8)>, Vec<Option<usize>>, Vec<[f64; 3]>);
+    let mut rows: Vec<Row> = Vec::with_capacity(h);
     let mut lin: Vec<[f64; 3]> = Vec::with_capacity(w);
     for y in 0..h {
         let row = &rgb[y * w..(y + 1) * w];
         lin.clear();
         lin.extend(row.iter().map(|p| [linear(p[0]), linear(p[1]), linear(p[2])]));
         colors.clear();
-        colors.extend(lin.iter().map(|c| classify(*c, params.min_signal)));
+        // a colour the slide never shows is a blurred transition between two stripes: unknown
+        colors.extend(lin.iter().map(|c| classify(*c, params.min_signal).filter(|k| used & (1 << k) != 0)));
         // segments: (start, end exclusive, colour)
         let mut segments: Vec<(usize, usize, u8)> = Vec::new();
         let mut x = 0;
@@ -136,6 +143,30 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
         }
         let index: Vec<Option<usize>> =
             votes.iter().map(|v| v.iter().max_by_key(|(_, c)| **c).map(|(i, _)| *i)).collect();
+        rows.push((segments, index, lin.clone()));
+    }
+    // stripes run along columns: a run no window identified (a finger narrower than a window) takes
+    // the index of the run of its colour that overlaps it in the row above, or below (down, then up)
+    for pass in 0..2 {
+        let order: Vec<usize> = if pass == 0 { (1..h).collect() } else { (0..h.saturating_sub(1)).rev().collect() };
+        for y in order {
+            let from = if pass == 0 { y - 1 } else { y + 1 };
+            let (before, after) = if from < y { rows.split_at_mut(y) } else { rows.split_at_mut(from) };
+            let (src, dst) = if from < y { (&before[from], &mut after[0]) } else { (&after[0], &mut before[y]) };
+            for k in 0..dst.0.len() {
+                if dst.1[k].is_some() {
+                    continue;
+                }
+                let (a, b, c) = dst.0[k];
+                let found = src.0.iter().zip(&src.1).find_map(|(s, i)| {
+                    let overlap = b.min(s.1).saturating_sub(a.max(s.0));
+                    (s.2 == c && 2 * overlap >= (b - a).min(s.1 - s.0)).then_some(*i).flatten()
+                });
+                dst.1[k] = found;
+            }
+        }
+    }
+    for (y, (segments, index, lin)) in rows.iter().enumerate() {
         for (k, s) in segments.iter().enumerate() {
             if let Some(i) = index[k] {
                 for x in s.0..s.1 {

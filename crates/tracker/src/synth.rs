@@ -231,18 +231,71 @@ impl Synth {
     /// Renders frame `i`: the noise-free z-depth (f32 mm) and labels into `clean`, and returns the
     /// sensor's u16 depth.
     pub fn render_frame(&self, i: usize, clean: &mut DepthImage) -> Vec<u16> {
-        let frames = self.frames(i);
-        let skinned = self.hand.skin.skin(&frames);
-        let forearm = forearm(&self.shape, &frames);
-        let scene = Scene::default()
-            .with_skin(&self.hand.skin, &skinned)
-            .unwrap_or_default()
-            .with_ellipsoids(PosedEllipsoids { items: vec![forearm] })
-            .with_plane(self.desk);
+        let scene = self.scene(i);
         render_into(&scene, &self.camera, true, clean);
         let mut rng = Rng::new(self.seed.wrapping_mul(0x1000_0000_01b3).wrapping_add(i as u64 + 1));
         sensor_noise(clean, &self.camera, self.noise, &mut rng)
     }
+
+    /// Frame `i`'s scene: the generating hand's skin, its forearm, the desk.
+    fn scene(&self, i: usize) -> Scene {
+        let frames = self.frames(i);
+        let skinned = self.hand.skin.skin(&frames);
+        let forearm = forearm(&self.shape, &frames);
+        Scene::default()
+            .with_skin(&self.hand.skin, &skinned)
+            .unwrap_or_default()
+            .with_ellipsoids(PosedEllipsoids { items: vec![forearm] })
+            .with_plane(self.desk)
+    }
+
+    /// The projector–camera rig of the stripes path: the sequence's camera, a 1024×768 projector
+    /// 120 mm to its right turned toward the desk, 67 stripes of 14 px (5 colours, window 4): about
+    /// 6 camera pixels per stripe, which the decoder needs on the hand's slopes (8-px stripes, 3 camera
+    /// pixels, lost most of the hand to blur).
+    pub fn rig(&self) -> Result<mlfm_ranging::Rig, String> {
+        let c = &self.camera;
+        let text = format!(
+            r#"{{"camera": {{"width": {}, "height": {}, "fx": {}, "fy": {}, "cx": {}, "cy": {}}},
+                "projector": {{"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5}},
+                "projector_from_camera": {{"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]}},
+                "pattern": {{"orientation": "vertical", "stripe_width_px": 14, "offset_px": 43,
+                            "de_bruijn": {{"colors": 5, "window": 4}}}}}}"#,
+            c.width, c.height, c.fx, c.fy, c.cx, c.cy
+        );
+        mlfm_ranging::Rig::parse_json(&text)
+    }
+
+    /// Frame `i` through the stripes path: the simulated colour capture and the depth decoded from it.
+    pub fn capture_frame(&self, i: usize, rig: &mlfm_ranging::Rig) -> (Vec<[u8; 3]>, Vec<u16>) {
+        let scene = self.scene(i);
+        let params = mlfm_ranging::CaptureParams { seed: self.seed.wrapping_add(i as u64), ..Default::default() };
+        let capture = mlfm_ranging::simulate(rig, &scene, &params);
+        let depth = match mlfm_ranging::decode(rig, &capture.rgb, &mlfm_ranging::DecodeParams::default()) {
+            Ok(d) => d.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect(),
+            Err(_) => vec![0; capture.rgb.len()],
+        };
+        (capture.rgb, depth)
+    }
+}
+
+/// A rig as rig-format.md's JSON.
+fn rig_json(rig: &mlfm_ranging::Rig) -> String {
+    let device = |d: &mlfm_ranging::Device| {
+        serde_json::json!({"width": d.width, "height": d.height, "fx": d.fx, "fy": d.fy, "cx": d.cx, "cy": d.cy,
+            "skew": d.skew, "distortion": d.distortion})
+    };
+    let r = mlfm_kinematics::so3::log(rig.projector_from_camera.matrix3);
+    let colors: Vec<String> =
+        rig.pattern.colors.iter().map(|c| format!("#{:02X}{:02X}{:02X}", c[0], c[1], c[2])).collect();
+    serde_json::json!({
+        "camera": device(&rig.camera),
+        "projector": device(&rig.projector),
+        "projector_from_camera": {"rotation_vector": r.to_array(), "translation_mm": rig.projector_from_camera.translation.to_array()},
+        "pattern": {"orientation": "vertical", "stripe_width_px": rig.pattern.stripe_width_px,
+            "offset_px": rig.pattern.offset_px, "colors": colors, "window": 4},
+    })
+    .to_string()
 }
 
 /// The default shape, scaled and perturbed (see the module documentation).
@@ -620,7 +673,13 @@ impl Synth {
     /// Writes the whole sequence into `dir` (created): camera.json, keyboard.json, depth/NNNNNN.png,
     /// groundtruth.jsonl, events.jsonl and synth.json (the generating hand's shape). `progress` is
     /// called after each frame.
-    pub fn write(&self, dir: &Path, mut progress: impl FnMut(usize, usize)) -> anyhow::Result<()> {
+    pub fn write(&self, dir: &Path, progress: impl FnMut(usize, usize)) -> anyhow::Result<()> {
+        self.write_as(dir, false, progress)
+    }
+
+    /// [`Synth::write`], with `stripes`: every frame through the colour-stripe path — the simulated
+    /// capture kept as color/NNNNNN.png, rig.json written, depth/ decoded from the captures.
+    pub fn write_as(&self, dir: &Path, stripes: bool, mut progress: impl FnMut(usize, usize)) -> anyhow::Result<()> {
         use anyhow::Context;
         let depth_dir = dir.join("depth");
         std::fs::create_dir_all(&depth_dir).with_context(|| format!("{}: cannot create", depth_dir.display()))?;
@@ -643,8 +702,25 @@ impl Synth {
             .to_string(),
         )?;
         let mut clean = DepthImage::default();
+        let rig = if stripes { Some(self.rig().map_err(anyhow::Error::msg)?) } else { None };
+        if let Some(r) = &rig {
+            std::fs::create_dir_all(dir.join("color"))
+                .with_context(|| format!("{}: cannot create", dir.join("color").display()))?;
+            write("rig.json", rig_json(r))?;
+        }
         for i in 0..self.len() {
-            let depth = self.render_frame(i, &mut clean);
+            let depth = match &rig {
+                Some(r) => {
+                    let (rgb, depth) = self.capture_frame(i, r);
+                    let path = dir.join("color").join(format!("{i:06}.png"));
+                    let (w, h) = (self.camera.width as u32, self.camera.height as u32);
+                    image::RgbImage::from_fn(w, h, |x, y| image::Rgb(rgb[(y * w + x) as usize]))
+                        .save(&path)
+                        .with_context(|| format!("{}: cannot write", path.display()))?;
+                    depth
+                }
+                None => self.render_frame(i, &mut clean),
+            };
             write_depth_png(&depth_path(dir, i), &depth, self.camera.width, self.camera.height)?;
             progress(i + 1, self.len());
         }
