@@ -311,6 +311,62 @@ fn first_segment(finger: Finger) -> Segment {
     Segment::ALL[1 + if finger == Finger::Thumb { 0 } else { 4 * finger.index() - 1 }]
 }
 
+/// What one frame gives the objective.
+struct FrameData<'a> {
+    sil_pixels: &'a [DVec2],
+    free_space: &'a FreeSpace,
+    samples: &'a [DVec3],
+    depth: &'a [u16],
+    plane: Option<SurfacePlane>,
+    above_plane_mm: f64,
+}
+
+impl<'a> MultiLevel<'a> {
+    /// An objective over one frame's data, pairings empty until the first [`MultiLevel::repair`].
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        model: &'a HandModel,
+        camera: &'a PinholeCamera,
+        data: FrameData<'a>,
+        weights: Weights,
+        huber: f64,
+        tips: &[(Finger, (DVec2, Option<DVec3>))],
+        prediction: HandPose,
+        prior: [f64; DOF_COUNT],
+    ) -> MultiLevel<'a> {
+        MultiLevel {
+            model,
+            camera,
+            weights,
+            huber,
+            tips: tips.to_vec(),
+            tip_pairs: Vec::new(),
+            sil_pixels: data.sil_pixels,
+            sil_pairs: Vec::new(),
+            free_space: data.free_space,
+            free_pairs: Vec::new(),
+            samples: data.samples,
+            surface_pairs: Vec::new(),
+            depth: data.depth,
+            plane: data.plane,
+            above_plane_mm: data.above_plane_mm,
+            depth_pairs: Vec::new(),
+            zbuffer: Vec::new(),
+            normals: Vec::new(),
+            front_vertices: Vec::new(),
+            front_index: Vec::new(),
+            nearest: Vec::new(),
+            prediction,
+            prior,
+            frames: HandFrames::default(),
+            skinned: SkinnedMesh::default(),
+            ellipsoids: PosedEllipsoids::default(),
+            outline: Vec::new(),
+            grid: PixelGrid::default(),
+        }
+    }
+}
+
 fn distal(finger: Finger) -> Segment {
     Segment::ALL[match finger {
         Finger::Thumb => 3,
@@ -962,36 +1018,16 @@ impl Tracker {
             prior[i] = w_translation * prior_scale;
             prior[3 + i] = w_rotation * prior_scale;
         }
-        let mut objective = MultiLevel {
-            model: &self.model,
-            camera: &self.camera,
-            weights,
-            huber: self.params.huber_mm,
-            tips: tips.to_vec(),
-            tip_pairs: Vec::new(),
+        let data = FrameData {
             sil_pixels: &self.silhouette_pixels,
-            sil_pairs: Vec::new(),
             free_space: &self.free_space,
-            free_pairs: Vec::new(),
             samples: &features.samples,
-            surface_pairs: Vec::new(),
             depth: &self.frame_depth,
             plane: features.plane,
             above_plane_mm: self.params.features.segment.above_plane_mm,
-            depth_pairs: Vec::new(),
-            zbuffer: Vec::new(),
-            normals: Vec::new(),
-            front_vertices: Vec::new(),
-            front_index: Vec::new(),
-            nearest: Vec::new(),
-            prediction: *prediction,
-            prior,
-            frames: HandFrames::default(),
-            skinned: SkinnedMesh::default(),
-            ellipsoids: PosedEllipsoids::default(),
-            outline: Vec::new(),
-            grid: PixelGrid::default(),
         };
+        let mut objective =
+            MultiLevel::new(&self.model, &self.camera, data, weights, self.params.huber_mm, tips, *prediction, prior);
         let x = *x0;
         objective.set(&x);
         objective.repair();
@@ -1253,36 +1289,16 @@ mod tests {
             Weights { tips: 0.0, silhouette: 0.0, surface: 0.0, free: 1.0, depth: 0.0 },
             Weights { tips: 0.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 1.0 },
         ] {
-            let mut o = MultiLevel {
-                model: &tracker.model,
-                camera: &tracker.camera,
-                weights,
-                huber: 5.0,
-                tips: tips.clone(),
-                tip_pairs: Vec::new(),
+            let data = FrameData {
                 sil_pixels: &tracker.silhouette_pixels,
-                sil_pairs: Vec::new(),
                 free_space: &tracker.free_space,
-                free_pairs: Vec::new(),
                 samples: &features.samples,
-                surface_pairs: Vec::new(),
                 depth: &tracker.frame_depth,
                 plane: features.plane,
                 above_plane_mm: 5.0,
-                depth_pairs: Vec::new(),
-                zbuffer: Vec::new(),
-                normals: Vec::new(),
-                front_vertices: Vec::new(),
-                front_index: Vec::new(),
-                nearest: Vec::new(),
-                prediction: pose,
-                prior: [1.0; DOF_COUNT],
-                frames: HandFrames::default(),
-                skinned: SkinnedMesh::default(),
-                ellipsoids: PosedEllipsoids::default(),
-                outline: Vec::new(),
-                grid: PixelGrid::default(),
             };
+            let mut o =
+                MultiLevel::new(&tracker.model, &tracker.camera, data, weights, 5.0, &tips, pose, [1.0; DOF_COUNT]);
             let x = pose.0;
             o.set(&x);
             o.repair();
