@@ -138,3 +138,17 @@ fn render_ellipsoids_and_desk_640x480(bencher: divan::Bencher, rayon: bool) {
         black_box(out.depth.len())
     });
 }
+
+/// The same queries through parry3d's BVH (f32), for comparison.
+#[divan::bench]
+fn nearest_surface_points_256_parry(bencher: divan::Bencher) {
+    use parry3d::query::PointQuery;
+    let f = fixture();
+    let mesh = parry3d::shape::TriMesh::new(
+        f.skinned.vertices.iter().map(|v| v.as_vec3()).collect(),
+        f.model.skin.rest.triangles.clone(),
+    )
+    .unwrap_or_else(|e| panic!("{e:?}"));
+    let points: Vec<glam::Vec3> = query_points(&f).iter().map(|p| p.as_vec3()).collect();
+    bencher.bench_local(|| points.iter().map(|p| mesh.project_local_point(*black_box(p), false).point.x).sum::<f32>());
+}

@@ -7,6 +7,7 @@ use mlfm_models::{
     HandModel, PLANE_LABEL, PinholeCamera, Plane, Projection, Scene, SilhouetteParams, SkinQuery, render,
     visible_silhouette_into,
 };
+use parry3d::query::PointQuery;
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
@@ -190,6 +191,11 @@ proptest! {
         let skinned = m.skin.skin(&m.kinematics.forward(&p));
         let query = SkinQuery::new(&skinned, &m.skin.rest).unwrap_or_else(|e| panic!("{e}"));
         let points: Vec<DVec3> = offsets.iter().enumerate().map(|(k, (x, y, z))| skinned.vertices[k * 97 % skinned.vertices.len()] + DVec3::new(*x, *y, *z)).collect();
+        let oracle_mesh = parry3d::shape::TriMesh::new(
+            skinned.vertices.iter().map(|v| v.as_vec3()).collect(),
+            m.skin.rest.triangles.clone(),
+        )
+        .unwrap_or_else(|e| panic!("{e:?}"));
         let mut nearest = Vec::new();
         query.nearest_vertices(&points, &mut nearest);
         let mut hits = Vec::new();
@@ -197,8 +203,15 @@ proptest! {
         for (k, q) in points.iter().enumerate() {
             let brute = skinned.vertices.iter().map(|v| v.distance_squared(*q)).fold(f64::INFINITY, f64::min);
             prop_assert!((skinned.vertices[nearest[k] as usize].distance_squared(*q) - brute).abs() < 1e-9);
-            // the surface is never farther than the nearest vertex (f32 BVH: 1e-3 mm slack)
-            prop_assert!(hits[k].point.distance(*q) <= brute.sqrt() + 1e-3);
+            // the surface is never farther than the nearest vertex
+            prop_assert!(hits[k].point.distance(*q) <= brute.sqrt() + 1e-9);
+            // and the hit lies on its triangle at the distance an independent query finds (parry3d's
+            // BVH in f32: 1e-3 mm slack)
+            let [a, b, c] = m.skin.rest.triangles[hits[k].triangle as usize].map(|i| skinned.vertices[i as usize]);
+            let normal = (b - a).cross(c - a).normalize();
+            prop_assert!((hits[k].point - a).dot(normal).abs() < 1e-6);
+            let oracle = oracle_mesh.distance_to_local_point(q.as_vec3(), false) as f64;
+            prop_assert!((hits[k].point.distance(*q) - oracle).abs() < 1e-3, "{} vs {oracle}", hits[k].point.distance(*q));
         }
     }
 }
