@@ -1,5 +1,6 @@
 //! Developer tasks for mlfm (`cargo xtask <task>`): synthetic sequences, regression runs, benchmarks.
 
+mod soak;
 mod suite;
 
 use std::path::{Path, PathBuf};
@@ -38,9 +39,21 @@ enum Task {
         /// captures kept in color/, decoded by mlfm-ranging into depth/).
         #[arg(long, default_value = "direct")]
         ranging: String,
-        /// typing | static | wave | occlusion.
+        /// typing | static | wave | occlusion | absent | fist.
         #[arg(long, default_value = "typing")]
         kind: String,
+        /// The sensor's noise σ at 500 mm (mm), instead of 1.1 mm × the noise level.
+        #[arg(long)]
+        sigma: Option<f64>,
+        /// Fraction of the hand's pixels removed in blobs (0–0.9).
+        #[arg(long, default_value_t = 0.0)]
+        holes: f64,
+        /// The other forearm lies across the whole image.
+        #[arg(long)]
+        crossing_arm: bool,
+        /// Mean speed of the hand's glides between keys (mm/s).
+        #[arg(long, default_value_t = 600.0)]
+        glide_speed: f64,
     },
     /// Generate the fixed suite (target/mlfm-suite), track it, compare with xtask/baseline.jsonl.
     Regress {
@@ -50,6 +63,16 @@ enum Task {
     },
     /// Per-stage and end-to-end median milliseconds on the suite, as JSON lines.
     Bench,
+    /// A long run through the `mlfm track` binary: resident memory and per-frame time over many
+    /// frames (a generated sequence played back and forth), as a JSON line and a picture.
+    Soak {
+        /// Frames to track.
+        #[arg(long, default_value_t = 10_000)]
+        frames: usize,
+        /// Where to write the picture.
+        #[arg(long, default_value = "docs/img/soak.png")]
+        out: PathBuf,
+    },
     /// The Fig. 11 analog: fingertip error against SCG iterations, MLFM and the polygon level alone
     /// from the same starts, as docs/img/convergence.png.
     Figures {
@@ -73,17 +96,29 @@ fn run(cli: Cli) -> Result<()> {
     match cli.task {
         Task::Regress { update } => regress(update),
         Task::Bench => bench(),
+        Task::Soak { frames, out } => soak::soak(frames, &out),
         Task::Figures { out } => figures(&out),
-        Task::Synth { text, out, seed, noise, hand_scale, ranging, kind } => {
+        Task::Synth { text, out, seed, noise, hand_scale, ranging, kind, sigma, holes, crossing_arm, glide_speed } => {
             let Some(kind) = MotionKind::parse(&kind) else {
-                bail!("--kind must be typing, static, wave or occlusion, got {kind:?}");
+                bail!("--kind must be typing, static, wave, occlusion, absent or fist, got {kind:?}");
             };
             let stripes = match ranging.as_str() {
                 "direct" => false,
                 "stripes" => true,
                 other => bail!("--ranging must be direct or stripes, got {other:?}"),
             };
-            let params = SynthParams { text, seed, noise, hand_scale, kind, ..SynthParams::default() };
+            let params = SynthParams {
+                text,
+                seed,
+                noise,
+                hand_scale,
+                kind,
+                sigma_mm: sigma,
+                holes,
+                crossing_arm,
+                glide_mm_s: glide_speed,
+                ..SynthParams::default()
+            };
             let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
             let t = std::time::Instant::now();
             synth.write_as(&out, stripes, |i, n| {

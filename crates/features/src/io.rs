@@ -58,19 +58,15 @@ pub fn read_depth_png(path: &Path, camera: &PinholeCamera) -> Result<Vec<u16>, E
 
 /// Decodes the bytes of a depth PNG; the error says what is wrong.
 pub fn decode_depth_png(bytes: &[u8], camera: &PinholeCamera) -> Result<Vec<u16>, String> {
-    let image = image::load_from_memory_with_format(bytes, image::ImageFormat::Png)
-        .map_err(|e| format!("not a readable PNG: {e}"))?;
+    let reader = || image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+    // the header first: a wrong size is reported before anything is allocated for the pixels
+    let (width, height) = reader().into_dimensions().map_err(|e| format!("not a readable PNG: {e}"))?;
+    if (width as usize, height as usize) != (camera.width, camera.height) {
+        return Err(format!("image is {width}×{height}, camera.json says {}×{}", camera.width, camera.height));
+    }
+    let image = reader().decode().map_err(|e| format!("not a readable PNG: {e}"))?;
     let image::DynamicImage::ImageLuma16(depth) = image else {
         return Err(format!("expected a 16-bit grayscale PNG (depth in mm), got {:?}", image.color()));
     };
-    if (depth.width() as usize, depth.height() as usize) != (camera.width, camera.height) {
-        return Err(format!(
-            "image is {}×{}, camera.json says {}×{}",
-            depth.width(),
-            depth.height(),
-            camera.width,
-            camera.height
-        ));
-    }
     Ok(depth.into_raw())
 }

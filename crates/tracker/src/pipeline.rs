@@ -10,9 +10,7 @@ use mlfm_models::{HandModel, SilhouetteParams, visible_silhouette_into};
 
 use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character_error_rate, typed_text};
 use crate::plot::{LinePlot, Series};
-use crate::sequence::{
-    KeyEvent, Sequence, TrackLine, TrackRecord, read_events, read_groundtruth, read_tracks, write_lines,
-};
+use crate::sequence::{KeyEvent, Sequence, TrackLine, TrackRecord, read_events, read_groundtruth, read_tracks};
 use crate::track::{FrameFit, FrameStatus, Tracker, TrackerParams};
 
 /// Options of [`track_sequence`].
@@ -28,6 +26,9 @@ pub struct TrackOptions {
     pub params: TrackerParams,
     /// Key-press detection settings.
     pub detector: DetectorParams,
+    /// Write per-stage milliseconds into tracks.jsonl (`false`: `"ms": {}`, so that two runs on the
+    /// same input give byte-identical files).
+    pub timings: bool,
 }
 
 impl Default for TrackOptions {
@@ -38,6 +39,7 @@ impl Default for TrackOptions {
             overlay_every: 0,
             params: TrackerParams::default(),
             detector: DetectorParams::default(),
+            timings: true,
         }
     }
 }
@@ -158,9 +160,39 @@ pub fn estimate_keyboard(
     Keyboard::new(pitch, j - (row * 6.25 + col * 1.0) * pitch, row, col).ok()
 }
 
+/// A JSON-lines output written line by line: each frame's lines are complete on disk when the next
+/// frame starts, so a run that stops (an error, a kill) leaves whole lines behind.
+struct LineFile {
+    path: std::path::PathBuf,
+    writer: std::io::BufWriter<std::fs::File>,
+}
+
+impl LineFile {
+    fn create(path: std::path::PathBuf) -> Result<LineFile> {
+        let file = std::fs::File::create(&path).with_context(|| format!("{}: cannot create", path.display()))?;
+        Ok(LineFile { path, writer: std::io::BufWriter::new(file) })
+    }
+
+    fn push(&mut self, line: &str) -> Result<()> {
+        use std::io::Write;
+        writeln!(self.writer, "{line}")
+            .and_then(|_| self.writer.flush())
+            .with_context(|| format!("{}: cannot write", self.path.display()))
+    }
+}
+
+/// Writes `text` to `path` through a temporary file and a rename, so that the file is always whole.
+fn write_whole(path: &Path, text: &str) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
+}
+
 /// Tracks a sequence folder into `out` (created): tracks.jsonl, events.jsonl, text.txt and overlays.
-/// Frames that are missing or unreadable are skipped and reported; what was done is written even when
-/// a later frame fails. `progress(done, total, fps)` after each frame.
+/// Frames that are missing or unreadable are skipped and reported. Every output is written as the
+/// frames go (tracks.jsonl and events.jsonl line by line, text.txt whole after each key press), so
+/// what was done is on disk even when a later frame fails or the run is stopped; memory stays flat
+/// over any length of sequence. `progress(done, total, fps)` after each frame.
 pub fn track_sequence(
     seq_dir: &Path,
     out: &Path,
@@ -186,14 +218,52 @@ pub fn track_sequence(
     let last = *seq.frames.last().unwrap_or(&0);
     let mut summary = TrackSummary { keyboard_estimated: seq.keyboard.is_none(), ..TrackSummary::default() };
     let mut detector = seq.keyboard.map(|k| KeyDetector::new(k, options.detector.clone()));
-    let mut records = Vec::new();
+    let mut tracks = LineFile::create(out.join("tracks.jsonl"))?;
+    let mut events = LineFile::create(out.join("events.jsonl"))?;
+    write_whole(&out.join("text.txt"), "\n")?;
     let mut presses: Vec<KeyPress> = Vec::new();
-    let mut poses: Vec<Option<HandPose>> = Vec::new();
+    // the poses of the last frames: a press is reported up to a few frames after its own
+    let mut recent: std::collections::VecDeque<(usize, HandPose)> = std::collections::VecDeque::new();
+    let mut views = 0usize;
     let (mut errors, mut totals) = (Vec::new(), Vec::new());
     let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
     let start = Instant::now();
     let mut initialised = 0usize;
     let hand = if options.side == Side::Right { "right" } else { "left" };
+    // writes the new presses: events.jsonl lines, text.txt, and (with overlays) a Fig. 10 view of the
+    // first ten
+    let mut emit = |new: Vec<KeyPress>,
+                    presses: &mut Vec<KeyPress>,
+                    recent: &std::collections::VecDeque<(usize, HandPose)>,
+                    detector: &KeyDetector,
+                    model: &HandModel|
+     -> Result<()> {
+        if new.is_empty() {
+            return Ok(());
+        }
+        for p in &new {
+            let event = KeyEvent {
+                frame: p.frame,
+                t: p.frame as f64 / seq.fps,
+                key: p.key,
+                finger: p.finger,
+                hand: hand.into(),
+            };
+            events.push(&event.to_json())?;
+            if options.overlay_every > 0
+                && views < 10
+                && let Some((_, pose)) = recent.iter().find(|(f, _)| *f == p.frame)
+            {
+                let path = out.join(format!("keyboard_{:06}.png", p.frame));
+                draw_keyboard_view(model, pose, detector.keyboard(), Some(p.key), 640, 400)?
+                    .save(&path)
+                    .with_context(|| format!("{}: cannot write", path.display()))?;
+                views += 1;
+            }
+        }
+        presses.extend(new);
+        write_whole(&out.join("text.txt"), &format!("{}\n", typed_text(presses)))
+    };
     for n in 0..=last {
         let fit = match seq.read_depth(n) {
             Ok(depth) => match tracker.track(&depth) {
@@ -210,16 +280,18 @@ pub fn track_sequence(
         };
         let Some((fit, depth)) = fit else {
             if let Some(d) = detector.as_mut() {
-                d.push(n, None);
+                let new = d.push(n, None);
+                emit(new, &mut presses, &recent, d, tracker.model())?;
             }
-            records.push(TrackRecord {
+            let record = TrackRecord {
                 frame: n,
                 fingertips: None,
                 pose: None,
                 error_mm: None,
                 ms: Vec::new(),
                 status: format!("skipped: {}", summary.skipped.last().map_or("", |s| s.1.as_str())),
-            });
+            };
+            tracks.push(&record.to_json())?;
             continue;
         };
         summary.frames += 1;
@@ -241,12 +313,18 @@ pub fn track_sequence(
             && let (Some(pose), Some(plane)) = (fit.pose, fit.features.plane)
             && let Some(k) = estimate_keyboard(tracker.model(), &pose, plane.normal, plane.offset)
         {
-            std::fs::write(out.join("keyboard.json"), k.to_json() + "\n")
-                .with_context(|| format!("{}: cannot write", out.join("keyboard.json").display()))?;
+            write_whole(&out.join("keyboard.json"), &(k.to_json() + "\n"))?;
             detector = Some(KeyDetector::new(k, options.detector.clone()));
         }
+        if let Some(pose) = fit.pose.filter(|_| usable) {
+            recent.push_back((n, pose));
+            if recent.len() > 16 {
+                recent.pop_front();
+            }
+        }
         if let Some(d) = detector.as_mut() {
-            presses.extend(d.push(n, fit.fingertips.as_ref().filter(|_| usable)));
+            let new = d.push(n, fit.fingertips.as_ref().filter(|_| usable));
+            emit(new, &mut presses, &recent, d, tracker.model())?;
         }
         if options.overlay_every > 0 && n % options.overlay_every == 0 {
             let path = out.join(format!("overlay_{n:06}.png"));
@@ -254,33 +332,20 @@ pub fn track_sequence(
                 .save(&path)
                 .with_context(|| format!("{}: cannot write", path.display()))?;
         }
-        poses.resize(n + 1, None);
-        poses[n] = fit.pose.filter(|_| usable);
-        records.push(TrackRecord {
+        let record = TrackRecord {
             frame: n,
             fingertips: fit.fingertips.filter(|_| usable),
             pose: fit.pose.filter(|_| usable).map(|p| p.0),
             error_mm: fit.error_mm,
-            ms: fit.ms.to_vec(),
+            ms: if options.timings { fit.ms.to_vec() } else { Vec::new() },
             status: fit.status.name().to_string(),
-        });
+        };
+        tracks.push(&record.to_json())?;
         progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
     }
     if let Some(d) = detector.as_mut() {
-        presses.extend(d.finish());
-    }
-    // Fig. 10: the fitted hand over the keyboard at (up to ten) detected presses
-    if options.overlay_every > 0
-        && let Some(d) = detector.as_ref()
-    {
-        for p in presses.iter().take(10) {
-            if let Some(Some(pose)) = poses.get(p.frame) {
-                let path = out.join(format!("keyboard_{:06}.png", p.frame));
-                draw_keyboard_view(tracker.model(), pose, d.keyboard(), Some(p.key), 640, 400)?
-                    .save(&path)
-                    .with_context(|| format!("{}: cannot write", path.display()))?;
-            }
-        }
+        let new = d.finish();
+        emit(new, &mut presses, &recent, d, tracker.model())?;
     }
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
@@ -293,20 +358,6 @@ pub fn track_sequence(
         .collect();
     summary.text = typed_text(&presses);
     summary.seconds = start.elapsed().as_secs_f64();
-    write_lines(&out.join("tracks.jsonl"), records.iter().map(|r| r.to_json()))?;
-    let events: Vec<KeyEvent> = presses
-        .iter()
-        .map(|p| KeyEvent {
-            frame: p.frame,
-            t: p.frame as f64 / seq.fps,
-            key: p.key,
-            finger: p.finger,
-            hand: hand.into(),
-        })
-        .collect();
-    write_lines(&out.join("events.jsonl"), events.iter().map(|e| e.to_json()))?;
-    std::fs::write(out.join("text.txt"), format!("{}\n", summary.text))
-        .with_context(|| format!("{}: cannot write", out.join("text.txt").display()))?;
     Ok(summary)
 }
 
@@ -376,11 +427,11 @@ pub struct Evaluation {
     pub frames: usize,
     /// Frames where the tracker gave fingertips.
     pub tracked: usize,
-    /// Per finger (thumb..little): mean, median, p95 fingertip error (mm) over tracked frames.
+    /// Per finger (thumb..little): mean, median, p95 fingertip error (mm) over tracked in-view frames.
     pub per_finger: [[f64; 3]; 5],
     /// Over all fingers: mean, median, p95.
     pub all: [f64; 3],
-    /// Fraction of frames (all of them; untracked ones fail) with max fingertip error below τ, τ = 0..50.
+    /// Fraction of the in-view frames (untracked ones fail) with max fingertip error below τ, τ = 0..50.
     pub success: Vec<(f64, f64)>,
     /// Mean data-to-model distance reported by the tracker (mm).
     pub e3d_mm: f64,
@@ -394,6 +445,18 @@ pub struct Evaluation {
     pub texts: (String, String),
     /// Median ms per frame (from tracks.jsonl).
     pub ms_per_frame: f64,
+    /// Frames whose whole hand (five fingertips and the wrist) projects inside the image; the
+    /// fingertip figures and the success curve are over these.
+    pub in_view: usize,
+    /// Frames where nothing of the hand is in view.
+    pub absent: usize,
+    /// Frames where nothing of the hand is in view but the tracker reported fingertips.
+    pub phantom_frames: usize,
+    /// Per acquisition (the first frame in view, and each return into view after frames out of it):
+    /// frames until the tracker's mean fingertip error is below 15 mm (`None`: never, in that stretch).
+    pub acquisitions: Vec<Option<usize>>,
+    /// Key precision over the detected presses in frames with the whole hand in view.
+    pub precision_in_view: f64,
 }
 
 fn stats(v: &mut [f64]) -> [f64; 3] {
@@ -411,7 +474,21 @@ pub const MATCH_FRAMES: usize = 3;
 
 /// Evaluates the tracker's output folder against a sequence's ground truth; writes success.png there.
 pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
+    let camera = mlfm_features::read_camera_json(&seq_dir.join("camera.json"))?;
     let truth = read_groundtruth(&seq_dir.join("groundtruth.jsonl"))?;
+    // how much of the hand the camera sees, per ground-truth frame: 6 = all five tips and the wrist
+    let inside = |p: &DVec3| {
+        let q = camera.project(*p);
+        p.z > 0.0 && q.x >= 0.0 && q.y >= 0.0 && q.x < camera.width as f64 && q.y < camera.height as f64
+    };
+    let seen = |gt: &crate::sequence::GroundTruthFrame| {
+        let wrist = gt.joints.iter().find(|(k, _)| k == "wrist").map(|(_, p)| *p);
+        let tips = gt.fingertips.iter().filter(|p| inside(p)).count();
+        let total = 5 + usize::from(wrist.is_some());
+        (tips + usize::from(wrist.is_some_and(|w| inside(&w))), total)
+    };
+    let view: std::collections::HashMap<usize, (usize, usize)> = truth.iter().map(|gt| (gt.frame, seen(gt))).collect();
+    let in_view = |frame: usize| view.get(&frame).is_some_and(|(n, total)| n == total);
     let tracks = read_tracks(&out.join("tracks.jsonl"))?;
     let true_events =
         if seq_dir.join("events.jsonl").exists() { read_events(&seq_dir.join("events.jsonl"))? } else { Vec::new() };
@@ -422,15 +499,39 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
     let mut e3d = Vec::new();
     let mut ms = Vec::new();
     let mut tracked = 0;
+    let (mut n_in_view, mut absent, mut phantom) = (0, 0, 0);
+    let mut acquisitions: Vec<Option<usize>> = Vec::new();
+    // the acquisition being timed: (its first frame, whether it has succeeded)
+    let mut acquiring: Option<(usize, bool)> = None;
     for gt in &truth {
         let track = by_frame.get(&gt.frame);
+        let tips = track.and_then(|t| t.fingertips);
+        let (n, _) = view[&gt.frame];
+        if n == 0 {
+            absent += 1;
+            phantom += usize::from(tips.is_some());
+        }
+        if !in_view(gt.frame) {
+            if let Some((_, false)) = acquiring {
+                acquisitions.push(None);
+            }
+            acquiring = None;
+            continue;
+        }
+        n_in_view += 1;
+        let mean_error = tips.map(|t| (0..5).map(|f| t[f].distance(gt.fingertips[f])).sum::<f64>() / 5.0);
+        let state = acquiring.get_or_insert((gt.frame, false));
+        if !state.1 && mean_error.is_some_and(|e| e < 15.0) {
+            acquisitions.push(Some(gt.frame - state.0));
+            state.1 = true;
+        }
         if let Some(t) = track {
             if let Some(e) = t.error_mm {
                 e3d.push(e);
             }
             ms.push(t.ms_total);
         }
-        match track.and_then(|t| t.fingertips) {
+        match tips {
             Some(tips) => {
                 tracked += 1;
                 let mut worst: f64 = 0.0;
@@ -444,8 +545,19 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
             None => max_errors.push(f64::INFINITY),
         }
     }
+    if let Some((_, false)) = acquiring {
+        acquisitions.push(None);
+    }
     let mut all: Vec<f64> = per_finger.iter().flatten().copied().collect();
-    let mut eval = Evaluation { frames: truth.len(), tracked, ..Evaluation::default() };
+    let mut eval = Evaluation {
+        frames: truth.len(),
+        tracked,
+        in_view: n_in_view,
+        absent,
+        phantom_frames: phantom,
+        acquisitions,
+        ..Evaluation::default()
+    };
     for (out, errors) in eval.per_finger.iter_mut().zip(per_finger.iter_mut()) {
         *out = stats(errors);
     }
@@ -461,7 +573,10 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
     // key presses: greedy matching in time order
     let mut used = vec![false; true_events.len()];
     let mut tp = 0;
+    let (mut tp_in_view, mut detected_in_view) = (0, 0);
     for e in &events {
+        let visible = in_view(e.frame);
+        detected_in_view += usize::from(visible);
         if let Some(j) = (0..true_events.len())
             .filter(|j| {
                 !used[*j] && true_events[*j].key == e.key && true_events[*j].frame.abs_diff(e.frame) <= MATCH_FRAMES
@@ -470,8 +585,10 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
         {
             used[j] = true;
             tp += 1;
+            tp_in_view += usize::from(visible);
         }
     }
+    eval.precision_in_view = if detected_in_view == 0 { 1.0 } else { tp_in_view as f64 / detected_in_view as f64 };
     eval.keys = (tp, events.len(), true_events.len());
     let precision = if events.is_empty() {
         if true_events.is_empty() { 1.0 } else { 0.0 }
@@ -498,6 +615,11 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
 }
 
 impl Evaluation {
+    /// The slowest acquisition (frames), `None` when one never succeeded or there was none.
+    pub fn reacquisition_max(&self) -> Option<usize> {
+        self.acquisitions.iter().try_fold(0usize, |m, a| a.map(|a| m.max(a)))
+    }
+
     /// The one-line JSON summary.
     pub fn to_json(&self) -> serde_json::Value {
         let r = |x: f64| {
@@ -527,6 +649,12 @@ impl Evaluation {
             "typed": self.texts.0,
             "truth": self.texts.1,
             "ms_per_frame": r(self.ms_per_frame),
+            "in_view": self.in_view,
+            "absent": self.absent,
+            "phantom_frames": self.phantom_frames,
+            "acquisition_frames": self.acquisitions,
+            "reacquisition_max_frames": self.reacquisition_max().map_or(serde_json::Value::Null, |m| m.into()),
+            "key_precision_in_view": r(self.precision_in_view),
         })
     }
 }

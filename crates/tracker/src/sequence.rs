@@ -174,18 +174,21 @@ impl KeyEvent {
 }
 
 /// Reads a JSON-lines file, one parsed value per non-empty line; errors name the file and line.
-fn read_jsonl<T>(path: &Path, parse: impl Fn(&serde_json::Value) -> Result<T, String>) -> Result<Vec<T>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+/// Parses JSON lines (blank lines skipped); an error starts with the 1-based line number.
+fn parse_jsonl<T>(text: &str, parse: impl Fn(&serde_json::Value) -> Result<T, String>) -> Result<Vec<T>, String> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        let v: serde_json::Value =
-            serde_json::from_str(line).map_err(|e| anyhow!("{}:{}: not valid JSON: {e}", path.display(), i + 1))?;
-        out.push(parse(&v).map_err(|e| anyhow!("{}:{}: {e}", path.display(), i + 1))?);
+        let v: serde_json::Value = serde_json::from_str(line).map_err(|e| format!("{}: not valid JSON: {e}", i + 1))?;
+        out.push(parse(&v).map_err(|e| format!("{}: {e}", i + 1))?);
     }
     Ok(out)
+}
+
+fn read_text(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))
 }
 
 fn frame_of(v: &serde_json::Value) -> Result<usize, String> {
@@ -194,7 +197,12 @@ fn frame_of(v: &serde_json::Value) -> Result<usize, String> {
 
 /// Reads groundtruth.jsonl.
 pub fn read_groundtruth(path: &Path) -> Result<Vec<GroundTruthFrame>> {
-    read_jsonl(path, |v| {
+    parse_groundtruth(&read_text(path)?).map_err(|e| anyhow!("{}:{e}", path.display()))
+}
+
+/// Parses the text of a groundtruth.jsonl; an error starts with the line number.
+pub fn parse_groundtruth(text: &str) -> Result<Vec<GroundTruthFrame>, String> {
+    parse_jsonl(text, |v| {
         let frame = frame_of(v)?;
         let fingertips = parse_fingertips(v.get("fingertips_mm").ok_or("missing \"fingertips_mm\"")?)?;
         let joints = v
@@ -216,7 +224,12 @@ pub fn read_groundtruth(path: &Path) -> Result<Vec<GroundTruthFrame>> {
 
 /// Reads an events.jsonl (ground truth or the tracker's).
 pub fn read_events(path: &Path) -> Result<Vec<KeyEvent>> {
-    read_jsonl(path, |v| {
+    parse_events(&read_text(path)?).map_err(|e| anyhow!("{}:{e}", path.display()))
+}
+
+/// Parses the text of an events.jsonl; an error starts with the line number.
+pub fn parse_events(text: &str) -> Result<Vec<KeyEvent>, String> {
+    parse_jsonl(text, |v| {
         let frame = frame_of(v)?;
         let key = v.get("key").and_then(|k| k.as_str()).ok_or("missing \"key\"")?;
         let mut chars = key.chars();
@@ -293,13 +306,26 @@ pub struct TrackLine {
 
 /// Reads tracks.jsonl.
 pub fn read_tracks(path: &Path) -> Result<Vec<TrackLine>> {
-    read_jsonl(path, |v| {
+    parse_tracks(&read_text(path)?).map_err(|e| anyhow!("{}:{e}", path.display()))
+}
+
+/// Parses the text of a tracks.jsonl; an error starts with the line number.
+pub fn parse_tracks(text: &str) -> Result<Vec<TrackLine>, String> {
+    parse_jsonl(text, |v| {
         let frame = frame_of(v)?;
         let tips = match v.get("fingertips_mm") {
             None | Some(serde_json::Value::Null) => None,
             Some(t) => Some(parse_fingertips(t)?),
         };
-        let error = v.get("error_mm").and_then(|e| e.as_f64());
+        match v.get("pose") {
+            None | Some(serde_json::Value::Null) => {}
+            Some(serde_json::Value::Array(a)) if a.len() == 30 && a.iter().all(|x| x.as_f64().is_some()) => {}
+            Some(_) => return Err("\"pose\" must be null or 30 numbers (a NaN is written as null)".into()),
+        }
+        let error = match v.get("error_mm") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(e) => Some(e.as_f64().ok_or("\"error_mm\" must be a number or null")?),
+        };
         let ms: f64 = v
             .get("ms")
             .and_then(|m| m.as_object())

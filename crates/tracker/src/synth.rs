@@ -75,16 +75,23 @@ pub enum MotionKind {
     Wave,
     /// Types the text, but halfway the hand leaves the image for half a second and comes back.
     Occlusion,
+    /// Frames with no hand at all: an empty desk for a second, the hand appears and types half the
+    /// text, is gone for a second, types the rest, and is gone for the last half second.
+    Absent,
+    /// A fist (every finger curled in, no fingertip to see) drifting over the keyboard; nothing typed.
+    Fist,
 }
 
 impl MotionKind {
-    /// Parses `typing|static|wave|occlusion`.
+    /// Parses `typing|static|wave|occlusion|absent|fist`.
     pub fn parse(s: &str) -> Option<MotionKind> {
         Some(match s {
             "typing" => MotionKind::Typing,
             "static" => MotionKind::Static,
             "wave" => MotionKind::Wave,
             "occlusion" => MotionKind::Occlusion,
+            "absent" => MotionKind::Absent,
+            "fist" => MotionKind::Fist,
             _ => return None,
         })
     }
@@ -105,6 +112,14 @@ pub struct SynthParams {
     pub kind: MotionKind,
     /// Frames per second.
     pub fps: f64,
+    /// The sensor's noise σ at 500 mm (mm), instead of the level's 1.1 mm × level.
+    pub sigma_mm: Option<f64>,
+    /// Fraction of the hand's pixels (not the forearm's) removed in blobs of 3–9 px radius, 0–0.9.
+    pub holes: f64,
+    /// The other forearm lies on the desk across the whole image, below the typing hand.
+    pub crossing_arm: bool,
+    /// Mean speed of the hand's glides between keys (mm/s; the peak is 1.5× that).
+    pub glide_mm_s: f64,
 }
 
 impl Default for SynthParams {
@@ -116,6 +131,10 @@ impl Default for SynthParams {
             hand_scale: 1.0,
             kind: MotionKind::Typing,
             fps: 30.0,
+            sigma_mm: None,
+            holes: 0.0,
+            crossing_arm: false,
+            glide_mm_s: 600.0,
         }
     }
 }
@@ -139,6 +158,9 @@ pub struct Synth {
     /// The true key presses.
     pub events: Vec<KeyEvent>,
     noise: u8,
+    sigma_mm: f64,
+    holes: f64,
+    crossing_arm: bool,
     seed: u64,
 }
 
@@ -172,11 +194,26 @@ impl Synth {
         if !(params.fps.is_finite() && (5.0..=240.0).contains(&params.fps)) {
             return Err(format!("fps must be between 5 and 240, got {}", params.fps));
         }
+        if let Some(sigma) = params.sigma_mm
+            && !(sigma.is_finite() && (0.0..=20.0).contains(&sigma))
+        {
+            return Err(format!("noise σ must be between 0 and 20 mm, got {sigma}"));
+        }
+        if !(params.holes.is_finite() && (0.0..=0.9).contains(&params.holes)) {
+            return Err(format!(
+                "the fraction of hand pixels in holes must be between 0 and 0.9, got {}",
+                params.holes
+            ));
+        }
+        if !(params.glide_mm_s.is_finite() && (50.0..=5000.0).contains(&params.glide_mm_s)) {
+            return Err(format!("the glide speed must be between 50 and 5000 mm/s, got {}", params.glide_mm_s));
+        }
         let text = params.text.to_lowercase();
         if let Some(c) = text.chars().find(|c| finger_for_key(*c).is_none()) {
             return Err(format!("the text holds {c:?}, which is not a key of the ANSI QWERTY layout"));
         }
-        if params.kind != MotionKind::Static && params.kind != MotionKind::Wave && text.is_empty() {
+        let types = !matches!(params.kind, MotionKind::Static | MotionKind::Wave | MotionKind::Fist);
+        if types && text.is_empty() {
             return Err("the text to type is empty".into());
         }
         let mut rng = Rng::new(params.seed);
@@ -209,6 +246,9 @@ impl Synth {
             poses,
             events,
             noise: params.noise,
+            sigma_mm: params.sigma_mm.unwrap_or(1.1 * params.noise as f64),
+            holes: params.holes,
+            crossing_arm: params.crossing_arm,
             seed: params.seed,
         })
     }
@@ -234,19 +274,50 @@ impl Synth {
         let scene = self.scene(i);
         render_into(&scene, &self.camera, true, clean);
         let mut rng = Rng::new(self.seed.wrapping_mul(0x1000_0000_01b3).wrapping_add(i as u64 + 1));
-        sensor_noise(clean, &self.camera, self.noise, &mut rng)
+        let mut depth = sensor_noise_sigma(clean, &self.camera, self.noise, self.sigma_mm, &mut rng);
+        if self.holes > 0.0 {
+            // the hand's own pixels: where the hand alone (no forearms) is what the camera sees
+            let mut hand_only = DepthImage::default();
+            let frames = self.frames(i);
+            let skinned = self.hand.skin.skin(&frames);
+            let scene = Scene::default().with_skin(&self.hand.skin, &skinned).unwrap_or_default();
+            render_into(&scene, &self.camera, true, &mut hand_only);
+            let hand: Vec<bool> =
+                hand_only.depth.iter().zip(&clean.depth).map(|(h, c)| *h > 0.0 && (*h - *c).abs() < 0.5).collect();
+            remove_blobs(&mut depth, &hand, self.camera.width, self.holes, &mut rng);
+        }
+        depth
     }
 
-    /// Frame `i`'s scene: the generating hand's skin, its forearm, the desk.
+    /// Frame `i`'s scene: the generating hand's skin, its forearm, the other forearm when it crosses
+    /// the image, the desk.
     fn scene(&self, i: usize) -> Scene {
         let frames = self.frames(i);
         let skinned = self.hand.skin.skin(&frames);
-        let forearm = forearm(&self.shape, &frames);
+        let mut arms = vec![forearm(&self.shape, &frames)];
+        if self.crossing_arm {
+            arms.push(self.crossing_forearm());
+        }
         Scene::default()
             .with_skin(&self.hand.skin, &skinned)
             .unwrap_or_default()
-            .with_ellipsoids(PosedEllipsoids { items: vec![forearm] })
+            .with_ellipsoids(PosedEllipsoids { items: arms })
             .with_plane(self.desk)
+    }
+
+    /// The other (left) forearm resting on the desk along the keyboard's rows, 110 mm toward the typist
+    /// from the keyboard's centre, long enough to cross the whole image.
+    fn crossing_forearm(&self) -> PosedEllipsoid {
+        let k = &self.keyboard;
+        let up = -k.normal();
+        let up = if up.z < 0.0 { up } else { -up };
+        let centre = k.origin + k.row_dir * (4.75 * k.pitch_mm) + k.col_dir * (1.0 * k.pitch_mm + 110.0);
+        let radii = DVec3::new(420.0, 34.0, 28.0);
+        let spec = EllipsoidSpec { segment: Segment::Palm, center: DVec3::ZERO, radii };
+        let axes = DMat3::from_cols(k.row_dir, k.col_dir, -up);
+        let camera_from_unit =
+            glam::DAffine3 { matrix3: axes * DMat3::from_diagonal(radii), translation: centre + up * (radii.z - 2.0) };
+        PosedEllipsoid { spec, camera_from_unit, unit_from_camera: camera_from_unit.inverse() }
     }
 
     /// The projector–camera rig of the stripes path: the sequence's camera, a 1024×768 projector
@@ -477,12 +548,22 @@ impl Planner<'_> {
                 }
             }
             MotionKind::Wave => self.wave(&rest, (3.0 * fps) as usize),
-            MotionKind::Typing | MotionKind::Occlusion => {
+            MotionKind::Fist => self.fist(&rest, (3.0 * fps) as usize),
+            MotionKind::Typing | MotionKind::Occlusion | MotionKind::Absent => {
                 let mut current = rest;
                 let chars: Vec<char> = text.chars().collect();
+                if params.kind == MotionKind::Absent {
+                    // the empty desk first: the hand far outside the view
+                    let away = self.gone(&rest);
+                    self.poses.splice(0..0, std::iter::repeat_n(away, fps as usize));
+                }
                 for (k, c) in chars.iter().enumerate() {
                     if params.kind == MotionKind::Occlusion && k == chars.len() / 2 {
                         self.leave(&current, (0.5 * fps) as usize);
+                    }
+                    if params.kind == MotionKind::Absent && k == chars.len() / 2 {
+                        let away = self.gone(&current);
+                        self.poses.extend(std::iter::repeat_n(away, fps as usize));
                     }
                     let finger = finger_for_key(*c).ok_or("key")?;
                     let key = self.keyboard.key_center(*c).ok_or("key")?;
@@ -497,11 +578,11 @@ impl Planner<'_> {
                     let down = (0.45 * n as f64).ceil() as usize;
                     let hold = ((0.15 * n as f64).round() as usize).max(1);
                     let up = n.saturating_sub(down + hold).max(1);
-                    // a long way to the next key takes longer: the hand glides there first at 0.6 m/s
-                    // at most (the press itself moves it the last bit)
+                    // a long way to the next key takes longer: the hand glides there first at the
+                    // glide speed (the press itself moves it the last bit)
                     let hover = self.key_pose(&posture, finger, key, 0.0, contact);
                     let distance = (hover.translation() - current.translation()).length();
-                    let glide = ((distance / (600.0 / fps)).ceil() as usize).saturating_sub(down);
+                    let glide = ((distance / (params.glide_mm_s / fps)).ceil() as usize).saturating_sub(down);
                     for i in 0..glide {
                         let m = smoothstep((i + 1) as f64 / (glide + 1) as f64);
                         self.poses.push(blend(&current, &hover, m));
@@ -536,7 +617,46 @@ impl Planner<'_> {
         for _ in 0..tail {
             self.poses.push(last);
         }
+        if params.kind == MotionKind::Absent {
+            let away = self.gone(&last);
+            self.poses.extend(std::iter::repeat_n(away, (0.5 * fps) as usize));
+        }
         Ok(events)
+    }
+
+    /// `from` moved a metre along the rows: far outside the view.
+    fn gone(&self, from: &HandPose) -> HandPose {
+        let mut p = *from;
+        p.set_translation(from.translation() + self.keyboard.row_dir * 1000.0);
+        p
+    }
+
+    /// A fist drifting slowly over the keys: every finger curled to its limits, the thumb over them.
+    fn fist(&mut self, rest: &HandPose, frames: usize) {
+        let mut fist = *rest;
+        for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+            let d = f.first_dof();
+            fist.0[d + 2] = 1.5;
+            fist.0[d + 3] = 1.7;
+            fist.0[d + 4] = 1.2;
+        }
+        fist[Dof::ThumbMcpFlexion] = 0.8;
+        fist[Dof::ThumbIpFlexion] = 0.9;
+        let fist = self.limits.clamp(&fist);
+        // the curled fingers sit higher over the desk: lower the hand to hover as low as before
+        let frames_now = self.hand.kinematics.forward(&fist);
+        let lowest = Finger::ALL.iter().map(|g| self.height(frames_now.fingertip(*g))).fold(f64::INFINITY, f64::min);
+        let base = fist.translation() - self.up * (lowest - 25.0).max(0.0);
+        let n = frames.max(2);
+        for i in 0..n {
+            let t = i as f64 / n as f64 * std::f64::consts::TAU;
+            let mut p = blend(rest, &fist, smoothstep(i as f64 / (0.2 * n as f64)));
+            let drift = self.keyboard.row_dir * 50.0 * t.sin() + self.keyboard.col_dir * 20.0 * (2.0 * t).sin();
+            let along = smoothstep(i as f64 / (0.2 * n as f64));
+            p.set_translation(rest.translation() + (base - rest.translation()) * along + drift);
+            let p = self.tremor(&p, i);
+            self.poses.push(p);
+        }
     }
 
     /// The hand slides out of the image along the row and back.
@@ -588,10 +708,50 @@ fn blend(a: &HandPose, b: &HandPose, t: f64) -> HandPose {
 
 /// The depth sensor (see the module documentation): clean f32 depth to noisy u16 millimetres.
 pub fn sensor_noise(clean: &DepthImage, camera: &PinholeCamera, level: u8, rng: &mut Rng) -> Vec<u16> {
+    sensor_noise_sigma(clean, camera, level, 1.1 * level as f64, rng)
+}
+
+/// Removes blobs (discs of 3–9 px radius centred on `hand` pixels) from `depth` until `fraction` of the
+/// `hand` pixels are gone.
+fn remove_blobs(depth: &mut [u16], hand: &[bool], width: usize, fraction: f64, rng: &mut Rng) {
+    let pixels: Vec<usize> = (0..hand.len()).filter(|i| hand[*i]).collect();
+    if pixels.is_empty() || width == 0 {
+        return;
+    }
+    let height = hand.len() / width;
+    let goal = (fraction * pixels.len() as f64).round() as usize;
+    let mut removed = pixels.iter().filter(|i| depth[**i] == 0).count();
+    for _ in 0..10_000 {
+        if removed >= goal {
+            break;
+        }
+        let c = pixels[((rng.uniform() * pixels.len() as f64) as usize).min(pixels.len() - 1)];
+        let (cx, cy, r) = ((c % width) as f64, (c / width) as f64, rng.range(3.0, 9.0));
+        for y in (cy - r).max(0.0) as usize..((cy + r) as usize + 1).min(height) {
+            for x in (cx - r).max(0.0) as usize..((cx + r) as usize + 1).min(width) {
+                let i = y * width + x;
+                if (x as f64 - cx).hypot(y as f64 - cy) <= r && hand[i] && depth[i] != 0 {
+                    depth[i] = 0;
+                    removed += 1;
+                }
+            }
+        }
+    }
+}
+
+/// [`sensor_noise`] with the Gaussian σ at 500 mm given (mm) instead of the level's; the level still
+/// sets the dropouts, flying pixels and holes (level 0 with σ > 0: noise only).
+pub fn sensor_noise_sigma(
+    clean: &DepthImage,
+    camera: &PinholeCamera,
+    level: u8,
+    sigma_mm: f64,
+    rng: &mut Rng,
+) -> Vec<u16> {
     let (w, h) = (clean.width, clean.height);
     let z = &clean.depth;
     let quantise = |v: f64| v.round().clamp(0.0, 65535.0) as u16;
-    if level == 0 {
+    if level == 0 && sigma_mm <= 0.0 {
         return z.iter().map(|v| quantise(*v as f64)).collect();
     }
     let k = level as f64;
@@ -634,7 +794,7 @@ pub fn sensor_noise(clean: &DepthImage, camera: &PinholeCamera, level: u8, rng: 
             if edge && rng.uniform() < 0.1 * k {
                 v = zi + (other - zi) * rng.range(0.2, 0.8);
             }
-            let sigma = 1.1 * k * (zi / 500.0).powi(2);
+            let sigma = sigma_mm * (zi / 500.0).powi(2);
             out[i] = quantise(v * 1.001 + sigma * rng.normal());
         }
     }

@@ -98,10 +98,20 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
             assert!(pose.unwrap_or(true), "{line}");
         }
     }
-    // determinism: events and text byte-identical, tracks identical but for the timings
-    for name in ["events.jsonl", "text.txt"] {
-        assert_eq!(std::fs::read(runs[0].join(name)).unwrap(), std::fs::read(runs[1].join(name)).unwrap(), "{name}");
+    // determinism: with --no-timings every output is byte-identical, whatever the thread count
+    let quiet: Vec<PathBuf> = (3..=4).map(|k| dir.join(format!("o{k}"))).collect();
+    for (out, threads) in quiet.iter().zip(["1", "2"]) {
+        let status = Command::new(env!("CARGO_BIN_EXE_mlfm"))
+            .args(["track", s(&seq), "--out", s(out), "--hand-length", &length, "--no-timings"])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(status.status.success());
     }
+    for name in ["tracks.jsonl", "events.jsonl", "text.txt"] {
+        assert_eq!(std::fs::read(quiet[0].join(name)).unwrap(), std::fs::read(quiet[1].join(name)).unwrap(), "{name}");
+    }
+    // and with timings they differ only there
     let strip = |p: &Path| -> Vec<serde_json::Value> {
         std::fs::read_to_string(p.join("tracks.jsonl"))
             .unwrap()
@@ -113,6 +123,122 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
             })
             .collect()
     };
-    assert_eq!(strip(&runs[0]), strip(&runs[1]));
+    assert_eq!(strip(&runs[0]), strip(&quiet[0]));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A run stopped by SIGKILL mid-sequence leaves only whole lines in tracks.jsonl.
+#[test]
+fn killed_track_leaves_whole_lines() {
+    let dir = temp("kill");
+    let seq = dir.join("seq");
+    let synth = Synth::new(&SynthParams { text: "jk".into(), seed: 22, ..SynthParams::default() }).unwrap();
+    synth.write(&seq, |_, _| {}).unwrap();
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mlfm"))
+        .args(["track", s(&seq), "--out", s(&out), "--hand-length", "189"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let tracks = out.join("tracks.jsonl");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(&tracks).map_or(0, |t| t.lines().count()) < 5 {
+        assert!(started.elapsed().as_secs() < 120, "no progress");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(&tracks).unwrap();
+    assert!(text.ends_with('\n'), "a half-written last line");
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines.len() >= 5 && lines.len() < synth.len(), "{} lines", lines.len());
+    for (k, line) in lines.iter().enumerate() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert_eq!(v["frame"].as_u64(), Some(k as u64));
+    }
+    // what was written is readable by the evaluation
+    assert!(mlfm_tracker::sequence::read_tracks(&tracks).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_reports_bad_files() {
+    let dir = temp("eval");
+    let seq = dir.join("seq");
+    let synth = Synth::new(&SynthParams { text: "k".into(), seed: 23, ..SynthParams::default() }).unwrap();
+    synth.write(&seq, |_, _| {}).unwrap();
+    let out = dir.join("out");
+    fails_with(&["eval", s(&seq), s(&out)], &["tracks.jsonl", "cannot read"]);
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("tracks.jsonl"), "{\"frame\": 0, \"fingertips_mm\": null}\n{\"frame\": 1, \"finger")
+        .unwrap();
+    std::fs::write(out.join("events.jsonl"), "").unwrap();
+    fails_with(&["eval", s(&seq), s(&out)], &["tracks.jsonl:2", "not valid JSON"]);
+    std::fs::write(out.join("tracks.jsonl"), "{\"fingertips_mm\": null}\n").unwrap();
+    fails_with(&["eval", s(&seq), s(&out)], &["tracks.jsonl:1", "frame"]);
+    std::fs::write(out.join("tracks.jsonl"), "{\"frame\": 0, \"fingertips_mm\": {\"thumb\": [1, 2]}}\n").unwrap();
+    fails_with(&["eval", s(&seq), s(&out)], &["tracks.jsonl:1"]);
+    std::fs::write(out.join("tracks.jsonl"), "").unwrap();
+    std::fs::write(out.join("events.jsonl"), "{\"frame\": 3, \"key\": \"kk\", \"finger\": \"index\"}\n").unwrap();
+    fails_with(&["eval", s(&out), s(&out)], &["camera.json", "cannot read"]);
+    std::fs::copy(seq.join("camera.json"), out.join("camera.json")).unwrap();
+    fails_with(&["eval", s(&out), s(&out)], &["groundtruth.jsonl", "cannot read"]);
+    fails_with(&["eval", s(&seq), s(&out)], &["events.jsonl:1", "one character"]);
+    std::fs::write(seq.join("groundtruth.jsonl"), "[1, 2, 3]\n").unwrap();
+    fails_with(&["eval", s(&seq), s(&out)], &["groundtruth.jsonl:1", "frame"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn range_reports_bad_files() {
+    let dir = temp("range");
+    let rig = dir.join("rig.json");
+    let good_rig = r#"{"camera": {"width": 64, "height": 48, "fx": 60, "fy": 60, "cx": 31.5, "cy": 23.5},
+        "projector": {"width": 256, "height": 192, "fx": 350, "fy": 350, "cx": 127.5, "cy": 95.5},
+        "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
+        "pattern": {"orientation": "vertical", "stripe_width_px": 2, "offset_px": 0,
+                    "de_bruijn": {"colors": 6, "window": 4}}}"#;
+    std::fs::write(&rig, good_rig).unwrap();
+    let out = dir.join("depth.png");
+    let missing = dir.join("missing.png");
+    fails_with(&["range", s(&missing), "--rig", s(&rig), "--out", s(&out)], &["missing.png"]);
+    let junk = dir.join("junk.png");
+    std::fs::write(&junk, b"\x89PNG\r\n\x1a\n truncated").unwrap();
+    fails_with(&["range", s(&junk), "--rig", s(&rig), "--out", s(&out)], &["junk.png", "readable"]);
+    let gray = dir.join("gray16.png");
+    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::new(64, 48).save(&gray).unwrap();
+    fails_with(&["range", s(&gray), "--rig", s(&rig), "--out", s(&out)], &["gray16.png", "8-bit RGB"]);
+    let small = dir.join("small.png");
+    image::RgbImage::new(32, 24).save(&small).unwrap();
+    fails_with(&["range", s(&small), "--rig", s(&rig), "--out", s(&out)], &["small.png", "32", "64"]);
+    let capture = dir.join("capture.png");
+    image::RgbImage::from_fn(64, 48, |x, _| image::Rgb([(x * 40 % 256) as u8, 0, 255])).save(&capture).unwrap();
+    let bad_rig = dir.join("bad_rig.json");
+    std::fs::write(&bad_rig, good_rig.replace(r#""fy": 60, "#, "")).unwrap();
+    fails_with(&["range", s(&capture), "--rig", s(&bad_rig), "--out", s(&out)], &["bad_rig.json", "fy"]);
+    std::fs::write(&bad_rig, good_rig.replace(r#""fx": 60"#, r#""fx": NaN"#)).unwrap();
+    fails_with(&["range", s(&capture), "--rig", s(&bad_rig), "--out", s(&out)], &["bad_rig.json", "JSON"]);
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, b"x").unwrap();
+    let unwritable = blocker.join("depth.png");
+    fails_with(&["range", s(&capture), "--rig", s(&rig), "--out", s(&unwritable)], &["file/depth.png"]);
+    // and a capture it can read decodes to a 16-bit PNG of the camera's size
+    let (ok, _, err) = mlfm(&["range", s(&capture), "--rig", s(&rig), "--out", s(&out)]);
+    assert!(ok, "{err}");
+    let depth = image::open(&out).unwrap();
+    assert_eq!((depth.width(), depth.height(), depth.color()), (64, 48, image::ColorType::L16));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn demo_and_track_report_unwritable_folders() {
+    let dir = temp("unwritable");
+    let blocker = dir.join("file");
+    std::fs::write(&blocker, b"x").unwrap();
+    fails_with(&["demo", "--out", s(&blocker.join("demo"))], &["file/demo", "cannot create"]);
+    fails_with(&["track", s(&dir.join("nothing")), "--out", s(&dir.join("o"))], &["nothing", "not a sequence folder"]);
+    fails_with(&["track", s(&dir), "--out", s(&dir.join("o")), "--hand-length", "NaN"], &["--hand-length"]);
+    fails_with(&["track", s(&dir), "--out", s(&dir.join("o")), "--hand", "both"], &["--hand"]);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -41,6 +41,10 @@ enum Command {
         /// Write an overlay PNG every N frames (0: none).
         #[arg(long, default_value_t = 0)]
         overlay: usize,
+        /// Leave the per-stage milliseconds out of tracks.jsonl ("ms": {}), so that two runs on the
+        /// same input write byte-identical files.
+        #[arg(long)]
+        no_timings: bool,
     },
     /// Evaluate a tracking output folder against the sequence's ground truth.
     Eval {
@@ -91,7 +95,9 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out } => demo(&out),
         Command::Features { depth, camera, out, json } => features(&depth, &camera, out.as_deref(), json),
-        Command::Track { seq, out, hand, hand_length, overlay } => track(&seq, &out, &hand, hand_length, overlay),
+        Command::Track { seq, out, hand, hand_length, overlay, no_timings } => {
+            track(&seq, &out, &hand, hand_length, overlay, !no_timings)
+        }
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::Range { capture, rig, out } => range(&capture, &rig, &out),
     }
@@ -103,11 +109,11 @@ fn demo(out: &Path) -> Result<()> {
     use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, typed_text};
     use mlfm_tracker::synth::{Synth, SynthParams};
     use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
-    println!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
-    println!("\"hello\" over a desk; depth through a sensor noise model (not yet through colour stripes: the");
-    println!("mlfm-ranging decoder is not built). Per frame: features -> skeletal, ellipsoid, polygon levels ->");
-    println!("key detection. The tracker sees only the depth, the intrinsics and the keyboard placement.");
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    println!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
+    println!("\"hello\" over a desk; depth through a sensor noise model (not through the colour stripes yet: the");
+    println!("decoder still loses most finger pixels, docs/RANGING.md). Per frame: features -> skeletal, ellipsoid,");
+    println!("polygon levels -> key detection. The tracker sees only the depth, the intrinsics and the keyboard.");
     let params = SynthParams { text: "hello".into(), seed: 7, ..SynthParams::default() };
     let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
     let mut clean = mlfm_models::DepthImage::default();
@@ -292,7 +298,7 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
 }
 
 /// `mlfm track`.
-fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: usize) -> Result<()> {
+fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: usize, timings: bool) -> Result<()> {
     use std::io::IsTerminal;
     let side = match hand {
         "right" => Side::Right,
@@ -302,7 +308,8 @@ fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: 
     if let Some(l) = hand_length {
         anyhow::ensure!(l.is_finite() && (100.0..=300.0).contains(&l), "--hand-length must be 100..300 mm, got {l}");
     }
-    let options = TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, ..TrackOptions::default() };
+    let options =
+        TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, timings, ..TrackOptions::default() };
     let terminal = std::io::stderr().is_terminal();
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
