@@ -2,16 +2,7 @@
 //! and that writes itself back to text that parses to the same keyboard.
 #![no_main]
 
-use libfuzzer_sys::fuzz_target;
-use mlfm_tracker::keyboard::Keyboard;
+#[path = "../checks.rs"]
+mod checks;
 
-fuzz_target!(|text: &str| {
-    if let Ok(k) = Keyboard::parse_json(text) {
-        assert!(k.normal().is_finite());
-        let centre = k.key_center('g').unwrap_or_default();
-        assert!(centre.is_finite());
-        assert!(k.height(centre).is_finite());
-        let _ = k.key_at(centre);
-        assert!(Keyboard::parse_json(&k.to_json()).is_ok());
-    }
-});
+libfuzzer_sys::fuzz_target!(|bytes: &[u8]| checks::keyboard_json(bytes));

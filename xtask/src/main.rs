@@ -61,7 +61,8 @@ enum Task {
         #[arg(long)]
         update: bool,
     },
-    /// Per-stage and end-to-end median milliseconds on the suite, as JSON lines.
+    /// Per-stage and end-to-end median milliseconds on the typing cases, one thread and two, as JSON
+    /// lines.
     Bench,
     /// A long run through the `mlfm track` binary: resident memory and per-frame time over many
     /// frames (a generated sequence played back and forth), as a JSON line and a picture.
@@ -175,19 +176,25 @@ fn regress(update: bool) -> Result<()> {
 }
 
 fn bench() -> Result<()> {
-    let outcomes = suite::run(&suite::work_dir(), |_| {})?;
-    for o in &outcomes {
-        let stages: serde_json::Map<String, serde_json::Value> = o
-            .summary
-            .stage_median_ms
-            .iter()
-            .map(|(k, v)| (k.to_string(), serde_json::json!((v * 1000.0).round() / 1000.0)))
-            .collect();
-        println!(
-            "{}",
-            serde_json::json!({"case": o.name, "threads": 1, "frames": o.summary.frames, "median_ms": stages,
-                "fps": (o.summary.frames as f64 / o.summary.seconds * 10.0).round() / 10.0})
-        );
+    // the typing cases, tracked with one thread and with extraction pipelined on a second
+    let dir = suite::work_dir();
+    for threads in [1usize, 2] {
+        let options = mlfm_tracker::pipeline::TrackOptions { threads, ..Default::default() };
+        for o in suite::run_cases(&dir, &options, |c| !c.adverse, |_| {})? {
+            let stages: serde_json::Map<String, serde_json::Value> = o
+                .summary
+                .stage_median_ms
+                .iter()
+                .map(|(k, v)| (k.to_string(), serde_json::json!((v * 1000.0).round() / 1000.0)))
+                .collect();
+            println!(
+                "{}",
+                serde_json::json!({"case": o.name, "threads": threads, "frames": o.summary.frames,
+                    "median_ms": stages,
+                    "wall_ms_per_frame": (o.summary.seconds * 1e3 / o.summary.frames.max(1) as f64 * 100.0).round() / 100.0,
+                    "fps": (o.summary.frames as f64 / o.summary.seconds * 10.0).round() / 10.0})
+            );
+        }
     }
     Ok(())
 }
@@ -286,7 +293,32 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
             e.ms_per_frame
         );
     }
-    md += "\nPer-stage medians: `cargo xtask bench` (JSON lines; the tracker runs on one core).\n\n\
+    md += "\nFingertip figures and the success rate are over the frames with the whole hand (five tips and \
+           the wrist) in view. Cases from `leaves-and-returns` down are the adverse conditions of issue 10; \
+           their goals (no panic or NaN — a failed run fails the suite —, acquisition within 5 frames of \
+           the hand coming into view, key precision ≥ 0.95 over presses detected in view, no fingertips \
+           while no hand is in view):\n\n\
+           | case | in view / absent frames | acquisitions (frames to < 15 mm) | key precision in view | phantom frames | goals |\n\
+           |---|---|---|---|---|---|\n";
+    for o in outcomes.iter().filter(|o| o.adverse) {
+        let e = &o.eval;
+        let goals = suite::goals(e);
+        let met = goals.iter().filter(|g| g.1).count();
+        let acquisitions: Vec<String> =
+            e.acquisitions.iter().map(|a| a.map_or("never".to_string(), |a| a.to_string())).collect();
+        md += &format!(
+            "| {} | {} / {} | {} | {:.2} ({} detected) | {} | {met} of {} met |\n",
+            o.name,
+            e.in_view,
+            e.absent,
+            acquisitions.join(", "),
+            e.precision_in_view,
+            e.keys.1,
+            e.phantom_frames,
+            goals.len()
+        );
+    }
+    md += "\nPer-stage medians: `cargo xtask bench` (JSON lines, one thread and two; the figures above are with one).\n\n\
            ## Pictures\n\n\
            Success curve of the first case (fraction of frames whose worst fingertip is below τ mm, τ = 0..50):\n\n\
            ![success](img/success_hello.png)\n\n\

@@ -11,6 +11,8 @@ use mlfm_tracker::synth::{MotionKind, Synth, SynthParams};
 pub(crate) struct Case {
     pub(crate) name: &'static str,
     pub(crate) params: SynthParams,
+    /// An adverse condition (issue 10): its goals are reported beside the baseline comparison.
+    pub(crate) adverse: bool,
 }
 
 /// The fixed suite: typing with noise 1 and 2, hands 0.9× and 1.1×, a hand that leaves and returns.
@@ -23,12 +25,41 @@ pub(crate) fn cases() -> Vec<Case> {
         kind,
         ..SynthParams::default()
     };
+    let case = |name, params| Case { name, params, adverse: false };
+    let adverse = |name, params| Case { name, params, adverse: true };
+    let hello = |seed| typing("hello world", seed, 1, 1.0, MotionKind::Typing);
     vec![
-        Case { name: "hello-noise1", params: typing("hello world", 1, 1, 1.0, MotionKind::Typing) },
-        Case { name: "fox-noise2", params: typing("the quick brown fox", 2, 2, 1.0, MotionKind::Typing) },
-        Case { name: "small-hand", params: typing("jumps over", 3, 1, 0.9, MotionKind::Typing) },
-        Case { name: "large-hand", params: typing("the lazy dog", 4, 1, 1.1, MotionKind::Typing) },
-        Case { name: "leaves-and-returns", params: typing("typing", 5, 1, 1.0, MotionKind::Occlusion) },
+        case("hello-noise1", hello(1)),
+        case("fox-noise2", typing("the quick brown fox", 2, 2, 1.0, MotionKind::Typing)),
+        case("small-hand", typing("jumps over", 3, 1, 0.9, MotionKind::Typing)),
+        case("large-hand", typing("the lazy dog", 4, 1, 1.1, MotionKind::Typing)),
+        adverse("leaves-and-returns", typing("typing", 5, 1, 1.0, MotionKind::Occlusion)),
+        adverse("no-hand-frames", typing("hello world", 31, 1, 1.0, MotionKind::Absent)),
+        adverse("noise-3mm", SynthParams { sigma_mm: Some(3.0), ..hello(34) }),
+        adverse("holes-20pct", SynthParams { holes: 0.2, ..hello(33) }),
+        adverse("fist", typing("", 36, 1, 1.0, MotionKind::Fist)),
+        adverse("fast-1m-s", SynthParams { glide_mm_s: 1000.0, ..typing("qpzmqp", 35, 1, 1.0, MotionKind::Typing) }),
+        adverse("crossing-forearm", SynthParams { crossing_arm: true, ..hello(32) }),
+    ]
+}
+
+/// The adverse goals of issue 10 for one outcome: (goal, met). A failed track or eval (a panic, a
+/// NaN that tracks.jsonl's reader rejects) fails the run before this.
+pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {
+    let reacquired = e.reacquisition_max();
+    vec![
+        (
+            format!("acquired within 5 frames of the hand coming into view (acquisitions: {:?})", e.acquisitions),
+            reacquired.is_some_and(|m| m <= 5) || e.acquisitions.is_empty(),
+        ),
+        (
+            format!("key precision in view ≥ 0.95 ({:.3} of {} detected)", e.precision_in_view, e.keys.1),
+            e.precision_in_view >= 0.95,
+        ),
+        (
+            format!("no fingertips reported while no hand is in view ({} frames did)", e.phantom_frames),
+            e.phantom_frames == 0,
+        ),
     ]
 }
 
@@ -37,22 +68,38 @@ pub(crate) struct Outcome {
     pub(crate) name: &'static str,
     pub(crate) eval: Evaluation,
     pub(crate) summary: TrackSummary,
+    pub(crate) adverse: bool,
 }
 
 /// Generates (if absent) and tracks every case under `dir`.
-pub(crate) fn run(dir: &Path, mut log: impl FnMut(&str)) -> Result<Vec<Outcome>> {
+pub(crate) fn run(dir: &Path, log: impl FnMut(&str)) -> Result<Vec<Outcome>> {
+    run_cases(dir, &TrackOptions::default(), |_| true, log)
+}
+
+/// [`run`] for the cases `select` picks, tracked with `options`.
+pub(crate) fn run_cases(
+    dir: &Path,
+    options: &TrackOptions,
+    select: impl Fn(&Case) -> bool,
+    mut log: impl FnMut(&str),
+) -> Result<Vec<Outcome>> {
     let mut out = Vec::new();
-    for case in cases() {
+    for case in cases().into_iter().filter(|c| select(c)) {
         let seq = dir.join(case.name);
         if !seq.join("groundtruth.jsonl").exists() {
             let synth = Synth::new(&case.params).map_err(anyhow::Error::msg)?;
             synth.write(&seq, |_, _| {})?;
         }
         let result = dir.join(format!("{}.out", case.name));
-        let summary = track_sequence(&seq, &result, &TrackOptions::default(), |_, _, _| {})?;
+        let summary = track_sequence(&seq, &result, options, |_, _, _| {})?;
         let eval = evaluate(&seq, &result)?;
         log(&format!("{}: {}", case.name, eval.to_json()));
-        out.push(Outcome { name: case.name, eval, summary });
+        if case.adverse {
+            for (goal, met) in goals(&eval) {
+                log(&format!("{}: goal {}: {goal}", case.name, if met { "met" } else { "NOT MET" }));
+            }
+        }
+        out.push(Outcome { name: case.name, eval, summary, adverse: case.adverse });
     }
     Ok(out)
 }

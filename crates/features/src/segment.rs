@@ -32,6 +32,13 @@ pub struct SegmentParams {
     /// and speckle leave on the outline and fills the notches of dropouts at depth edges, which would
     /// otherwise make false k-curvature peaks.
     pub majority_filter: bool,
+    /// Fill pixels without a measurement (depth 0) that a closing of the mask by a square of this
+    /// half-size (mm at the desk's distance) would add: dropout blobs on the hand (a saturated or
+    /// absorbing spot, a specular patch) no longer notch its outline or sever a finger, while measured
+    /// background stays background. 0 (the default) turns it off: at the suite's heavier noise the
+    /// fill also closes finger gaps that the sensor dropped (docs/FEATURES.md has the figures); for a
+    /// sensor with blob dropouts on the skin, 8 mm.
+    pub fill_unknown_mm: f64,
     /// Cut a forearm that enters from the image border at the wrist.
     pub cut_forearm: bool,
     /// The wrist line lies this many palm radii from the palm's centre toward the border.
@@ -52,6 +59,7 @@ impl Default for SegmentParams {
             refit_every: 30,
             min_plane_fraction: 0.2,
             majority_filter: true,
+            fill_unknown_mm: 0.0,
             cut_forearm: true,
             wrist_of_palm_radius: 1.1,
             seed: 0x6d6c_666d,
@@ -170,6 +178,14 @@ impl Segmenter {
         }
         if self.params.majority_filter {
             majority_3x3(&mut self.mask, &mut self.labels, w, h);
+        }
+        if self.params.fill_unknown_mm > 0.0 {
+            // the desk's distance along the optical axis sets the pixels per mm
+            let z0 = self.plane.map_or(500.0, |p| (p.offset / p.normal.z).abs()).clamp(100.0, 5000.0);
+            let r = (self.params.fill_unknown_mm * camera.fx.min(camera.fy) / z0).round() as usize;
+            if r > 0 {
+                fill_unknown(&mut self.mask, depth, &mut self.labels, w, h, r.min(64));
+            }
         }
         let (mut area, mut first) = self.keep_largest_component(w, h);
         if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h) {
@@ -419,6 +435,95 @@ pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1
 
 /// 3×3 majority filter of a 0/1 mask in place (`scratch` is reused): a pixel is set when at least 5 of
 /// the 9 around it are. Column sums of three rows slide down the image; each row reads them 3 wide.
+/// Closing of `mask` by a (2r+1)² square inside the mask's bounding box grown by r, keeping only the
+/// added pixels where `depth` is 0. Outside the image counts as mask for the erosion, so that a hand
+/// or arm touching the border is not eaten there. Sliding-window counts: O(1) per pixel and pass.
+fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize, h: usize, r: usize) {
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for (i, m) in mask.iter().enumerate() {
+        if *m != 0 {
+            let (x, y) = (i % w, i / w);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
+    }
+    if x0 == usize::MAX {
+        return;
+    }
+    let (x0, y0, x1, y1) = (x0.saturating_sub(r), y0.saturating_sub(r), (x1 + r).min(w - 1), (y1 + r).min(h - 1));
+    let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
+    // which sides of the box are the image's border
+    let border = [x0 == 0, x1 == w - 1, y0 == 0, y1 == h - 1];
+    // box counts of a bw×bh image `src` into `dst`; beyond the box, 0, or with `image_border` 1 where
+    // that is outside the image
+    let box_count = |src: &[u32], dst: &mut [u32], rows: &mut [u32], image_border: bool| {
+        let outside_x = |x: i64| u32::from(image_border && ((x < 0 && border[0]) || (x >= bw as i64 && border[1])));
+        let outside_y = |y: i64| u32::from(image_border && ((y < 0 && border[2]) || (y >= bh as i64 && border[3])));
+        let at = |x: i64, y: i64| -> u32 {
+            if y < 0 || y >= bh as i64 {
+                outside_y(y)
+            } else if x < 0 || x >= bw as i64 {
+                outside_x(x)
+            } else {
+                src[y as usize * bw + x as usize]
+            }
+        };
+        // horizontal sums per row, then vertical sums of those
+        for y in 0..bh as i64 {
+            let mut sum: u32 = (-(r as i64)..=r as i64).map(|dx| at(dx, y)).sum();
+            for x in 0..bw as i64 {
+                rows[y as usize * bw + x as usize] = sum;
+                sum = sum + at(x + r as i64 + 1, y) - at(x - r as i64, y);
+            }
+        }
+        let side = 2 * r as u32 + 1;
+        let row_at = |x: usize, y: i64| -> u32 {
+            if y < 0 || y >= bh as i64 { outside_y(y) * side } else { rows[y as usize * bw + x] }
+        };
+        for x in 0..bw {
+            let mut sum: u32 = (-(r as i64)..=r as i64).map(|dy| row_at(x, dy)).sum();
+            for y in 0..bh as i64 {
+                dst[y as usize * bw + x] = sum;
+                sum = sum + row_at(x, y + r as i64 + 1) - row_at(x, y - r as i64);
+            }
+        }
+    };
+    let n = bw * bh;
+    scratch.clear();
+    scratch.resize(3 * n, 0);
+    let (src, rest) = scratch.split_at_mut(n);
+    let (dst, rows) = rest.split_at_mut(n);
+    for y in 0..bh {
+        for x in 0..bw {
+            src[y * bw + x] = u32::from(mask[(y0 + y) * w + x0 + x] != 0);
+        }
+    }
+    // dilation (any mask pixel in the square), then erosion of the dilation (all of the square)
+    box_count(src, dst, rows, false);
+    for (s, d) in src.iter_mut().zip(dst.iter()) {
+        *s = u32::from(*d > 0);
+    }
+    box_count(src, dst, rows, true);
+    let full = ((2 * r + 1) * (2 * r + 1)) as u32;
+    // a pixel next to measured background is left alone: that is the dropout along a depth edge (the
+    // outline's own), not a blob on the hand
+    let beside_background = |x: usize, y: usize| {
+        (y.saturating_sub(1)..(y + 2).min(h))
+            .any(|v| (x.saturating_sub(1)..(x + 2).min(w)).any(|u| mask[v * w + u] == 0 && depth[v * w + u] != 0))
+    };
+    let mut fill = Vec::new();
+    for y in 0..bh {
+        for x in 0..bw {
+            let i = (y0 + y) * w + x0 + x;
+            if dst[y * bw + x] == full && mask[i] == 0 && depth[i] == 0 && !beside_background(x0 + x, y0 + y) {
+                fill.push(i);
+            }
+        }
+    }
+    for i in fill {
+        mask[i] = 1;
+    }
+}
+
 fn majority_3x3(mask: &mut [u8], scratch: &mut Vec<u32>, w: usize, h: usize) {
     if w < 3 || h < 3 {
         return;

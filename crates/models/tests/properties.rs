@@ -278,3 +278,23 @@ fn skin_renders_in_front_of_the_desk() {
     }
     assert_eq!(image, render(&scene, &PinholeCamera::vga(), false), "rayon changes nothing");
 }
+
+#[test]
+fn rendering_on_rayon_threads_matches_one_thread_bit_for_bit() {
+    let m = model();
+    let mut p = HandPose::default();
+    p[Dof::WristTz] = 480.0;
+    p[Dof::IndexPipFlexion] = 0.9;
+    let frames = m.kinematics.forward(&p);
+    let skinned = m.skin.skin(&frames);
+    let scene = Scene::default()
+        .with_skin(&m.skin, &skinned)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .with_ellipsoids(m.ellipsoids.pose(&frames))
+        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::new(0.0, -0.3, 1.0)));
+    let camera = PinholeCamera::vga();
+    let (serial, parallel) = (render(&scene, &camera, false), render(&scene, &camera, true));
+    assert!(serial.depth.iter().any(|z| *z > 0.0));
+    assert!(serial.depth.iter().zip(&parallel.depth).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert_eq!(serial.labels, parallel.labels);
+}

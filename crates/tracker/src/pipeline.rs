@@ -12,6 +12,10 @@ use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character
 use crate::plot::{LinePlot, Series};
 use crate::sequence::{KeyEvent, Sequence, TrackLine, TrackRecord, read_events, read_groundtruth, read_tracks};
 use crate::track::{FrameFit, FrameStatus, Tracker, TrackerParams};
+use mlfm_features::{FeatureExtractor, Features};
+
+/// A frame read and its features extracted: depth, features, extraction ms.
+type Produced = (Vec<u16>, Features, f64);
 
 /// Options of [`track_sequence`].
 #[derive(Debug, Clone)]
@@ -26,6 +30,9 @@ pub struct TrackOptions {
     pub params: TrackerParams,
     /// Key-press detection settings.
     pub detector: DetectorParams,
+    /// Threads: 1 reads, extracts and fits in turn; 2 (or more) reads and extracts the next frame on a
+    /// second thread while this one fits (the same outputs, about the extraction's share faster).
+    pub threads: usize,
     /// Write per-stage milliseconds into tracks.jsonl (`false`: `"ms": {}`, so that two runs on the
     /// same input give byte-identical files).
     pub timings: bool,
@@ -40,6 +47,7 @@ impl Default for TrackOptions {
             params: TrackerParams::default(),
             detector: DetectorParams::default(),
             timings: true,
+            threads: 1,
         }
     }
 }
@@ -264,17 +272,24 @@ pub fn track_sequence(
         presses.extend(new);
         write_whole(&out.join("text.txt"), &format!("{}\n", typed_text(presses)))
     };
-    for n in 0..=last {
-        let fit = match seq.read_depth(n) {
-            Ok(depth) => match tracker.track(&depth) {
-                Ok(fit) => Some((fit, depth)),
-                Err(e) => {
-                    summary.skipped.push((n, format!("{}: {e}", seq.depth_path(n).display())));
-                    None
-                }
-            },
-            Err(e) => {
-                summary.skipped.push((n, format!("{e:#}")));
+    // reading and feature extraction (the producer) run one frame ahead of the fit on another thread
+    // when `options.threads` > 1; the producer sees the frames in order either way, so the outputs
+    // are the same
+    let mut extractor = FeatureExtractor::new(tracker.feature_params().clone());
+    let camera = seq.camera;
+    let seq_ref = &seq;
+    let produce = move |n: usize, extractor: &mut FeatureExtractor| -> Result<Produced, String> {
+        let depth = seq_ref.read_depth(n).map_err(|e| format!("{e:#}"))?;
+        let t = Instant::now();
+        let features =
+            extractor.extract(&depth, &camera).map_err(|e| format!("{}: {e}", seq_ref.depth_path(n).display()))?;
+        Ok((depth, features, t.elapsed().as_secs_f64() * 1e3))
+    };
+    let mut consume = |n: usize, produced: Result<Produced, String>| -> Result<()> {
+        let fit = match produced {
+            Ok((depth, features, ms_features)) => Some((tracker.track_features(&depth, features, ms_features), depth)),
+            Err(why) => {
+                summary.skipped.push((n, why));
                 None
             }
         };
@@ -292,7 +307,7 @@ pub fn track_sequence(
                 status: format!("skipped: {}", summary.skipped.last().map_or("", |s| s.1.as_str())),
             };
             tracks.push(&record.to_json())?;
-            continue;
+            return Ok(());
         };
         summary.frames += 1;
         match fit.status {
@@ -326,7 +341,7 @@ pub fn track_sequence(
             let new = d.push(n, fit.fingertips.as_ref().filter(|_| usable));
             emit(new, &mut presses, &recent, d, tracker.model())?;
         }
-        if options.overlay_every > 0 && n % options.overlay_every == 0 {
+        if options.overlay_every > 0 && n.is_multiple_of(options.overlay_every) {
             let path = out.join(format!("overlay_{n:06}.png"));
             draw_overlay(&depth, tracker.camera(), tracker.model(), &fit)
                 .save(&path)
@@ -342,6 +357,28 @@ pub fn track_sequence(
         };
         tracks.push(&record.to_json())?;
         progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
+        Ok(())
+    };
+    if options.threads > 1 {
+        std::thread::scope(|scope| -> Result<()> {
+            let (tx, rx) = std::sync::mpsc::sync_channel(2);
+            scope.spawn(move || {
+                for n in 0..=last {
+                    if tx.send((n, produce(n, &mut extractor))).is_err() {
+                        break;
+                    }
+                }
+            });
+            for (n, produced) in rx {
+                consume(n, produced)?;
+            }
+            Ok(())
+        })?;
+    } else {
+        for n in 0..=last {
+            let produced = produce(n, &mut extractor);
+            consume(n, produced)?;
+        }
     }
     if let Some(d) = detector.as_mut() {
         let new = d.finish();

@@ -822,6 +822,11 @@ impl Tracker {
         &self.camera
     }
 
+    /// The feature extraction settings (to make a [`FeatureExtractor`] for [`Tracker::track_features`]).
+    pub fn feature_params(&self) -> &mlfm_features::FeatureParams {
+        &self.params.features
+    }
+
     /// Forgets the current pose (the next frame initialises).
     pub fn reset(&mut self) {
         self.previous = None;
@@ -834,6 +839,16 @@ impl Tracker {
         let t0 = Instant::now();
         let features = self.extractor.extract(depth, &self.camera)?;
         let ms_features = t0.elapsed().as_secs_f64() * 1e3;
+        Ok(self.track_features(depth, features, ms_features))
+    }
+
+    /// [`Tracker::track`] with the frame's features extracted elsewhere (another thread, while this one
+    /// fits the previous frame) by a [`FeatureExtractor`] made from [`Tracker::feature_params`] that
+    /// sees every frame in order; `ms_features` is what that took. Gives the same fit as `track`.
+    pub fn track_features(&mut self, depth: &[u16], features: Features, ms_features: f64) -> FrameFit {
+        // the total includes the extraction
+        let now = Instant::now();
+        let t0 = now.checked_sub(std::time::Duration::from_secs_f64(ms_features.clamp(0.0, 1e9) / 1e3)).unwrap_or(now);
         let mut fit = FrameFit {
             pose: None,
             fingertips: None,
@@ -848,7 +863,7 @@ impl Tracker {
             self.reset();
             fit.ms[4].1 = t0.elapsed().as_secs_f64() * 1e3;
             fit.features = features;
-            return Ok(fit);
+            return fit;
         }
         self.prepare(&features, depth);
         let mut ms = [0.0; 3];
@@ -925,7 +940,7 @@ impl Tracker {
         fit.ms[3].1 = ms[2];
         fit.ms[4].1 = t0.elapsed().as_secs_f64() * 1e3;
         fit.features = features;
-        Ok(fit)
+        fit
     }
 
     /// Mean distance from the samples to the skin surface at `pose` (E3D).

@@ -102,7 +102,7 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
     let quiet: Vec<PathBuf> = (3..=4).map(|k| dir.join(format!("o{k}"))).collect();
     for (out, threads) in quiet.iter().zip(["1", "2"]) {
         let status = Command::new(env!("CARGO_BIN_EXE_mlfm"))
-            .args(["track", s(&seq), "--out", s(out), "--hand-length", &length, "--no-timings"])
+            .args(["track", s(&seq), "--out", s(out), "--hand-length", &length, "--no-timings", "--threads", threads])
             .env("RAYON_NUM_THREADS", threads)
             .output()
             .unwrap();

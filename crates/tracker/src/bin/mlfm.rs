@@ -10,6 +10,21 @@ use mlfm_kinematics::{Finger, Side};
 use mlfm_models::{HandModel, PinholeCamera};
 use mlfm_tracker::pipeline::{TrackOptions, evaluate, track_sequence};
 
+/// `println!` that ends the program quietly when stdout is closed (`mlfm ... | head`), instead of
+/// panicking on the broken pipe; other write errors are reported on stderr.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($arg)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+            eprintln!("mlfm: error: cannot write to stdout: {e}");
+            std::process::exit(1);
+        }
+    }};
+}
+
 #[derive(Parser)]
 #[command(name = "mlfm", version, about = "Multi-level feature matching hand tracker for a virtual keyboard")]
 struct Cli {
@@ -45,6 +60,14 @@ enum Command {
         /// same input write byte-identical files.
         #[arg(long)]
         no_timings: bool,
+        /// 1: read, extract and fit in turn; 2: read and extract the next frame on a second thread
+        /// while fitting this one (same output). Default: 2 where the machine has two cores.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Fill dropout blobs on the hand up to about this size (mm; 0: off), for sensors that lose
+        /// patches of skin (docs/FEATURES.md, segmentation).
+        #[arg(long, default_value_t = 0.0)]
+        fill_dropouts_mm: f64,
     },
     /// Evaluate a tracking output folder against the sequence's ground truth.
     Eval {
@@ -77,6 +100,9 @@ enum Command {
         /// Print the features as JSON.
         #[arg(long)]
         json: bool,
+        /// Fill dropout blobs on the hand up to about this size (mm; 0: off).
+        #[arg(long, default_value_t = 0.0)]
+        fill_dropouts_mm: f64,
     },
 }
 
@@ -94,9 +120,15 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo { out } => demo(&out),
-        Command::Features { depth, camera, out, json } => features(&depth, &camera, out.as_deref(), json),
-        Command::Track { seq, out, hand, hand_length, overlay, no_timings } => {
-            track(&seq, &out, &hand, hand_length, overlay, !no_timings)
+        Command::Features { depth, camera, out, json, fill_dropouts_mm } => {
+            features(&depth, &camera, out.as_deref(), json, fill_parameter(fill_dropouts_mm)?)
+        }
+        Command::Track { seq, out, hand, hand_length, overlay, no_timings, threads, fill_dropouts_mm } => {
+            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)));
+            anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
+            let mut options = TrackOptions { timings: !no_timings, threads, ..TrackOptions::default() };
+            options.params.features.segment.fill_unknown_mm = fill_parameter(fill_dropouts_mm)?;
+            track(&seq, &out, &hand, hand_length, overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::Range { capture, rig, out } => range(&capture, &rig, &out),
@@ -110,10 +142,10 @@ fn demo(out: &Path) -> Result<()> {
     use mlfm_tracker::synth::{Synth, SynthParams};
     use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    println!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
-    println!("\"hello\" over a desk; depth through a sensor noise model (not through the colour stripes yet: the");
-    println!("decoder still loses most finger pixels, docs/RANGING.md). Per frame: features -> skeletal, ellipsoid,");
-    println!("polygon levels -> key detection. The tracker sees only the depth, the intrinsics and the keyboard.");
+    out!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
+    out!("\"hello\" over a desk; depth through a sensor noise model (not through the colour stripes yet: the");
+    out!("decoder still loses most finger pixels, docs/RANGING.md). Per frame: features -> skeletal, ellipsoid,");
+    out!("polygon levels -> key detection. The tracker sees only the depth, the intrinsics and the keyboard.");
     let params = SynthParams { text: "hello".into(), seed: 7, ..SynthParams::default() };
     let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
     let mut clean = mlfm_models::DepthImage::default();
@@ -122,7 +154,7 @@ fn demo(out: &Path) -> Result<()> {
     let t = Instant::now();
     let options = mlfm_tracker::pipeline::TrackOptions::default();
     let (length, _) = mlfm_tracker::pipeline::estimate_hand_length(&first, &synth.camera, &options)?;
-    println!(
+    out!(
         "hand length estimated {length:.0} mm in {:.1} s (the generating hand: {:.0} mm)",
         t.elapsed().as_secs_f64(),
         synth.shape.hand_length_mm
@@ -184,9 +216,9 @@ fn demo(out: &Path) -> Result<()> {
     let recall = tp as f64 / synth.events.len().max(1) as f64;
     let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
     let cer = character_error_rate(&typed, &truth);
-    println!("typed {typed:?}, truth {truth:?}");
-    println!("median ms per frame by stage: {}", per_stage.join(", "));
-    println!(
+    out!("typed {typed:?}, truth {truth:?}");
+    out!("median ms per frame by stage: {}", per_stage.join(", "));
+    out!(
         "{} frames: mean fingertip error {:.1} mm, mean data-to-model distance {:.2} mm, key F1 {f1:.2}, CER {cer:.2}, \
          median {median_ms:.1} ms per frame",
         synth.len(),
@@ -202,14 +234,14 @@ fn demo(out: &Path) -> Result<()> {
             .save(&path)
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
-    println!(
+    out!(
         "wrote {}, {} and {}",
         out.join("depth.png").display(),
         out.join("overlay.png").display(),
         out.join("keyboard.png").display()
     );
     let num = |x: f64| if x.is_finite() { format!("{x:.3}") } else { "null".into() };
-    println!(
+    out!(
         "{{\"frames\": {}, \"fingertip_mean_mm\": {}, \"e3d_mm\": {}, \"key_f1\": {}, \"cer\": {}, \"ms_per_frame\": {}}}",
         synth.len(),
         num(mean(&tip_errors)),
@@ -256,11 +288,13 @@ fn draw_features(depth: &[u16], camera: &PinholeCamera, f: &Features) -> image::
 }
 
 /// `mlfm features`: one frame's features, drawn and/or printed.
-fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: bool) -> Result<()> {
+fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: bool, fill_mm: f64) -> Result<()> {
     let camera = read_camera_json(camera_path)?;
     let depth = read_depth_png(depth_path, &camera)?;
     let t = Instant::now();
-    let f = FeatureExtractor::new(FeatureParams::default()).extract(&depth, &camera)?;
+    let mut params = FeatureParams::default();
+    params.segment.fill_unknown_mm = fill_mm;
+    let f = FeatureExtractor::new(params).extract(&depth, &camera)?;
     let ms = t.elapsed().as_secs_f64() * 1e3;
     if let Some(path) = out {
         draw_features(&depth, &camera, &f).save(path).with_context(|| format!("cannot write {}", path.display()))?;
@@ -282,9 +316,9 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
             "samples": f.samples.len(),
             "ms": ms,
         });
-        println!("{value}");
+        out!("{value}");
     } else {
-        println!(
+        out!(
             "{}: hand {} px, {} fingertips, {} clefts, {} silhouettes, {:.2} ms",
             depth_path.display(),
             f.mask_area,
@@ -298,7 +332,20 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
 }
 
 /// `mlfm track`.
-fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: usize, timings: bool) -> Result<()> {
+/// `--fill-dropouts-mm`, checked.
+fn fill_parameter(mm: f64) -> Result<f64> {
+    anyhow::ensure!(mm.is_finite() && (0.0..=50.0).contains(&mm), "--fill-dropouts-mm must be 0..50, got {mm}");
+    Ok(mm)
+}
+
+fn track(
+    seq: &Path,
+    out: &Path,
+    hand: &str,
+    hand_length: Option<f64>,
+    overlay: usize,
+    options: TrackOptions,
+) -> Result<()> {
     use std::io::IsTerminal;
     let side = match hand {
         "right" => Side::Right,
@@ -308,8 +355,7 @@ fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: 
     if let Some(l) = hand_length {
         anyhow::ensure!(l.is_finite() && (100.0..=300.0).contains(&l), "--hand-length must be 100..300 mm, got {l}");
     }
-    let options =
-        TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, timings, ..TrackOptions::default() };
+    let options = TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, ..options };
     let terminal = std::io::stderr().is_terminal();
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
@@ -324,7 +370,7 @@ fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: 
         eprintln!("mlfm: skipped frame {n}: {why}");
     }
     let stages: Vec<String> = summary.stage_median_ms.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
-    println!(
+    out!(
         "{}: {} frames in {:.1} s ({:.1} fps), {} skipped, {} without a hand or lost, {} re-initialisations; \
          mean data-to-model error {:.2} mm; median ms per frame: {}{}",
         seq.display(),
@@ -338,31 +384,36 @@ fn track(seq: &Path, out: &Path, hand: &str, hand_length: Option<f64>, overlay: 
         stages.join(", "),
         if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
     );
-    println!(
+    out!(
         "hand length {:.0} mm ({})",
         summary.hand_length_mm,
         if hand_length.is_some() { "given" } else { "estimated from the first frames" }
     );
-    println!("typed: {:?}", summary.text);
-    println!("wrote {}", out.display());
+    out!("typed: {:?}", summary.text);
+    out!("wrote {}", out.display());
     Ok(())
 }
 
 /// `mlfm eval`.
 fn eval(seq: &Path, dir: &Path) -> Result<()> {
     let e = evaluate(seq, dir)?;
-    println!("frames {} (tracked {})", e.frames, e.tracked);
+    out!("frames {} (tracked {})", e.frames, e.tracked);
     for f in Finger::ALL {
         let s = e.per_finger[f.index()];
-        println!("  {:<7} fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", f.name(), s[0], s[1], s[2]);
+        out!("  {:<7} fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", f.name(), s[0], s[1], s[2]);
     }
-    println!("  all     fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", e.all[0], e.all[1], e.all[2]);
-    println!(
+    out!("  all     fingertip error mean {:6.2} median {:6.2} p95 {:6.2} mm", e.all[0], e.all[1], e.all[2]);
+    out!(
         "E3D {:.2} mm; keys {} of {} detected right, {} true; typed {:?}, truth {:?}",
-        e.e3d_mm, e.keys.0, e.keys.1, e.keys.2, e.texts.0, e.texts.1
+        e.e3d_mm,
+        e.keys.0,
+        e.keys.1,
+        e.keys.2,
+        e.texts.0,
+        e.texts.1
     );
-    println!("wrote {}", dir.join("success.png").display());
-    println!("{}", e.to_json());
+    out!("wrote {}", dir.join("success.png").display());
+    out!("{}", e.to_json());
     Ok(())
 }
 
@@ -390,7 +441,7 @@ fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
     let depth: Vec<u16> = decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect();
     mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
     let known = depth.iter().filter(|z| **z > 0).count();
-    println!(
+    out!(
         "{}: {known} of {} pixels with depth in {:.0} ms; wrote {}",
         capture.display(),
         depth.len(),
