@@ -242,3 +242,26 @@ fn demo_and_track_report_unwritable_folders() {
     fails_with(&["track", s(&dir), "--out", s(&dir.join("o")), "--hand", "both"], &["--hand"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `mlfm features --json | head -c 1`: the closed pipe ends the program quietly, without a panic.
+#[test]
+fn closed_stdout_is_not_a_panic() {
+    let dir = temp("pipe");
+    let synth = Synth::new(&SynthParams { text: "j".into(), seed: 24, ..SynthParams::default() }).unwrap();
+    synth.write(&dir.join("seq"), |_, _| {}).unwrap();
+    let depth = mlfm_tracker::sequence::depth_path(&dir.join("seq"), 10);
+    let camera = dir.join("seq/camera.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mlfm"))
+        .args(["features", s(&depth), "--camera", s(&camera), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // close our end of stdout at once: the program's writes then fail with a broken pipe
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(out.status.code().is_some(), "killed by a signal: {:?}", out.status);
+    let _ = std::fs::remove_dir_all(&dir);
+}
