@@ -57,8 +57,11 @@ impl Default for TrackOptions {
 pub struct TrackSummary {
     /// Frames read.
     pub frames: usize,
-    /// Frames skipped (missing or unreadable), with the reason.
+    /// Frames skipped (missing or unreadable), with the reason: the first 1,000 (every skipped frame's
+    /// reason is in its tracks.jsonl line).
     pub skipped: Vec<(usize, String)>,
+    /// How many frames were skipped.
+    pub skipped_frames: usize,
     /// Frames without a hand or lost.
     pub lost: usize,
     /// Re-initialisations after the first.
@@ -77,6 +80,51 @@ pub struct TrackSummary {
     pub keyboard_estimated: bool,
     /// The hand length the model was built with (given or estimated, mm).
     pub hand_length_mm: f64,
+}
+
+/// The median of a stream of positive durations in fixed memory: counts in logarithmic bins 0.5 %
+/// wide from 1 µs to 1,000 s (4,200 bins), so that a run of any length keeps its memory flat. The
+/// median is the geometric centre of its bin (within 0.25 %).
+#[derive(Debug, Clone)]
+struct StreamMedian {
+    counts: Vec<u32>,
+    n: u64,
+}
+
+impl StreamMedian {
+    const LOW_MS: f64 = 1e-3;
+    const STEP: f64 = 1.005;
+    const BINS: usize = 4200;
+
+    fn new() -> StreamMedian {
+        StreamMedian { counts: vec![0; Self::BINS], n: 0 }
+    }
+
+    fn push(&mut self, ms: f64) {
+        if !ms.is_finite() {
+            return;
+        }
+        let bin = ((ms.max(Self::LOW_MS) / Self::LOW_MS).ln() / Self::STEP.ln()).floor();
+        let bin = (bin.max(0.0) as usize).min(Self::BINS - 1);
+        self.counts[bin] = self.counts[bin].saturating_add(1);
+        self.n += 1;
+    }
+
+    /// The median (NaN when empty).
+    fn median(&self) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let half = self.n / 2 + 1;
+        let mut seen = 0u64;
+        for (bin, c) in self.counts.iter().enumerate() {
+            seen += *c as u64;
+            if seen >= half {
+                return Self::LOW_MS * Self::STEP.powf(bin as f64 + 0.5);
+            }
+        }
+        f64::NAN
+    }
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -233,8 +281,9 @@ pub fn track_sequence(
     // the poses of the last frames: a press is reported up to a few frames after its own
     let mut recent: std::collections::VecDeque<(usize, HandPose)> = std::collections::VecDeque::new();
     let mut views = 0usize;
-    let (mut errors, mut totals) = (Vec::new(), Vec::new());
-    let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
+    // running figures for the summary, in fixed memory
+    let (mut error_sum, mut error_count) = (0.0, 0usize);
+    let mut stages: Vec<StreamMedian> = vec![StreamMedian::new(); 5];
     let start = Instant::now();
     let mut initialised = 0usize;
     let hand = if options.side == Side::Right { "right" } else { "left" };
@@ -285,11 +334,16 @@ pub fn track_sequence(
             extractor.extract(&depth, &camera).map_err(|e| format!("{}: {e}", seq_ref.depth_path(n).display()))?;
         Ok((depth, features, t.elapsed().as_secs_f64() * 1e3))
     };
+    let mut last_skip = String::new();
     let mut consume = |n: usize, produced: Result<Produced, String>| -> Result<()> {
         let fit = match produced {
             Ok((depth, features, ms_features)) => Some((tracker.track_features(&depth, features, ms_features), depth)),
             Err(why) => {
-                summary.skipped.push((n, why));
+                summary.skipped_frames += 1;
+                if summary.skipped.len() < 1000 {
+                    summary.skipped.push((n, why.clone()));
+                }
+                last_skip = why;
                 None
             }
         };
@@ -304,7 +358,7 @@ pub fn track_sequence(
                 pose: None,
                 error_mm: None,
                 ms: Vec::new(),
-                status: format!("skipped: {}", summary.skipped.last().map_or("", |s| s.1.as_str())),
+                status: format!("skipped: {last_skip}"),
             };
             tracks.push(&record.to_json())?;
             return Ok(());
@@ -316,9 +370,9 @@ pub fn track_sequence(
             FrameStatus::Tracked => {}
         }
         if let Some(e) = fit.error_mm.filter(|_| fit.status != FrameStatus::Lost) {
-            errors.push(e);
+            error_sum += e;
+            error_count += 1;
         }
-        totals.push(fit.ms[4].1);
         for (k, (_, v)) in fit.ms.iter().enumerate() {
             stages[k].push(*v);
         }
@@ -386,12 +440,12 @@ pub fn track_sequence(
     }
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
-    summary.mean_error_mm = errors.iter().sum::<f64>() / errors.len().max(1) as f64;
-    summary.median_ms = median(&mut totals);
+    summary.mean_error_mm = error_sum / error_count.max(1) as f64;
+    summary.median_ms = stages[4].median();
     summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]
         .iter()
-        .zip(stages.iter_mut())
-        .map(|(name, v)| (*name, median(v)))
+        .zip(stages.iter())
+        .map(|(name, v)| (*name, v.median()))
         .collect();
     summary.text = typed_text(&presses);
     summary.seconds = start.elapsed().as_secs_f64();
@@ -765,4 +819,22 @@ pub fn draw_keyboard_view(
         image::Rgb([(235.0 * light) as u8, (180.0 * light) as u8, (150.0 * light) as u8])
     });
     Ok(img)
+}
+
+#[cfg(test)]
+mod stream_median_tests {
+    use super::*;
+
+    #[test]
+    fn stream_median_is_within_a_quarter_percent() {
+        let mut m = StreamMedian::new();
+        assert!(m.median().is_nan());
+        let mut v: Vec<f64> = (1..=1001).map(|k| 0.37 * k as f64).collect();
+        for x in &v {
+            m.push(*x);
+        }
+        m.push(f64::NAN);
+        let exact = median(&mut v);
+        assert!((m.median() / exact - 1.0).abs() < 0.0026, "{} vs {exact}", m.median());
+    }
 }

@@ -369,6 +369,12 @@ fn track(
     for (n, why) in &summary.skipped {
         eprintln!("mlfm: skipped frame {n}: {why}");
     }
+    if summary.skipped_frames > summary.skipped.len() {
+        eprintln!(
+            "mlfm: … and {} more skipped frames (tracks.jsonl names each)",
+            summary.skipped_frames - summary.skipped.len()
+        );
+    }
     let stages: Vec<String> = summary.stage_median_ms.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
     out!(
         "{}: {} frames in {:.1} s ({:.1} fps), {} skipped, {} without a hand or lost, {} re-initialisations; \
@@ -377,7 +383,7 @@ fn track(
         summary.frames,
         summary.seconds,
         summary.frames as f64 / summary.seconds.max(1e-9),
-        summary.skipped.len(),
+        summary.skipped_frames,
         summary.lost,
         summary.recoveries,
         summary.mean_error_mm,
