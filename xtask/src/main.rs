@@ -70,6 +70,9 @@ enum Task {
         /// Frames to track.
         #[arg(long, default_value_t = 10_000)]
         frames: usize,
+        /// `mlfm track --threads`.
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
         /// Where to write the picture.
         #[arg(long, default_value = "docs/img/soak.png")]
         out: PathBuf,
@@ -97,7 +100,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.task {
         Task::Regress { update } => regress(update),
         Task::Bench => bench(),
-        Task::Soak { frames, out } => soak::soak(frames, &out),
+        Task::Soak { frames, threads, out } => soak::soak(frames, threads, &out),
         Task::Figures { out } => figures(&out),
         Task::Synth { text, out, seed, noise, hand_scale, ranging, kind, sigma, holes, crossing_arm, glide_speed } => {
             let Some(kind) = MotionKind::parse(&kind) else {

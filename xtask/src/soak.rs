@@ -79,7 +79,7 @@ fn count_new_lines(path: &Path, offset: &mut u64) -> usize {
 /// Runs the soak: `frames` frames through `mlfm track`; writes `picture`; fails when memory grows by
 /// more than 5 % after warm-up or the last 1,000 frames' median time differs from the first 1,000's by
 /// more than 10 %.
-pub(crate) fn soak(frames: usize, picture: &Path) -> Result<()> {
+pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> {
     if frames < 2_000 {
         bail!("--frames must be at least 2000 (two windows of 1,000 frames are compared), got {frames}");
     }
@@ -101,6 +101,8 @@ pub(crate) fn soak(frames: usize, picture: &Path) -> Result<()> {
         .arg(&seq)
         .arg("--out")
         .arg(&out)
+        .arg("--threads")
+        .arg(threads.to_string())
         .stdout(log.try_clone()?)
         .stderr(log)
         .spawn()
@@ -144,6 +146,7 @@ pub(crate) fn soak(frames: usize, picture: &Path) -> Result<()> {
         "{}",
         serde_json::json!({
             "frames": frames,
+            "threads": threads,
             "seconds": (started.elapsed().as_secs_f64() * 10.0).round() / 10.0,
             "peak_rss_mb": mb(peak),
             "rss_after_1000_frames_mb": mb(warm),

@@ -61,9 +61,10 @@ enum Command {
         #[arg(long)]
         no_timings: bool,
         /// 1: read, extract and fit in turn; 2: read and extract the next frame on a second thread
-        /// while fitting this one (same output). Default: 2 where the machine has two cores.
-        #[arg(long)]
-        threads: Option<usize>,
+        /// while fitting this one (the same output; on the 2-vCPU build machine no faster, the two
+        /// threads slow each other down — docs/TRACKER.md).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
         /// Fill dropout blobs on the hand up to about this size (mm; 0: off), for sensors that lose
         /// patches of skin (docs/FEATURES.md, segmentation).
         #[arg(long, default_value_t = 0.0)]
@@ -124,7 +125,6 @@ fn run(cli: Cli) -> Result<()> {
             features(&depth, &camera, out.as_deref(), json, fill_parameter(fill_dropouts_mm)?)
         }
         Command::Track { seq, out, hand, hand_length, overlay, no_timings, threads, fill_dropouts_mm } => {
-            let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get().min(2)));
             anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
             let mut options = TrackOptions { timings: !no_timings, threads, ..TrackOptions::default() };
             options.params.features.segment.fill_unknown_mm = fill_parameter(fill_dropouts_mm)?;
