@@ -309,14 +309,17 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
         let met = goals.iter().filter(|g| g.1).count();
         let acquisitions: Vec<String> =
             e.acquisitions.iter().map(|a| a.map_or("never".to_string(), |a| a.to_string())).collect();
+        let precision = if e.keys.1 == 0 {
+            "— (none detected)".to_string()
+        } else {
+            format!("{:.2} ({} detected)", e.precision_in_view, e.keys.1)
+        };
         md += &format!(
-            "| {} | {} / {} | {} | {:.2} ({} detected) | {} | {met} of {} met |\n",
+            "| {} | {} / {} | {} | {precision} | {} | {met} of {} met |\n",
             o.name,
             e.in_view,
             e.absent,
             acquisitions.join(", "),
-            e.precision_in_view,
-            e.keys.1,
             e.phantom_frames,
             goals.len()
         );

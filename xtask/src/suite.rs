@@ -52,10 +52,14 @@ pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {
             format!("acquired within 5 frames of the hand coming into view (acquisitions: {:?})", e.acquisitions),
             reacquired.is_some_and(|m| m <= 5) || e.acquisitions.is_empty(),
         ),
-        (
-            format!("key precision in view ≥ 0.95 ({:.3} of {} detected)", e.precision_in_view, e.keys.1),
-            e.precision_in_view >= 0.95,
-        ),
+        if e.keys.1 == 0 {
+            ("key precision in view ≥ 0.95: nothing detected, nothing to judge".to_string(), true)
+        } else {
+            (
+                format!("key precision in view ≥ 0.95 ({:.3} of {} detected)", e.precision_in_view, e.keys.1),
+                e.precision_in_view >= 0.95,
+            )
+        },
         (
             format!("no fingertips reported while no hand is in view ({} frames did)", e.phantom_frames),
             e.phantom_frames == 0,

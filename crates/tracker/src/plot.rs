@@ -95,7 +95,11 @@ impl LinePlot {
             for y in top..=top + ph {
                 put(&mut img, sx(*t), y as f64, [225, 225, 225]);
             }
-            draw_text(&mut img, sx(*t) as i64 - 6, top + ph + 8, &label(*t), 2);
+            // centred on the tick, kept inside the picture
+            let text = label(*t);
+            let w = 4 * 2 * text.chars().count() as i64;
+            let x = (sx(*t) as i64 - w / 2).clamp(0, (width as i64 - w).max(0));
+            draw_text(&mut img, x, top + ph + 8, &text, 2);
         }
         for t in &self.y_ticks {
             for x in left..=left + pw {
