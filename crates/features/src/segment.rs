@@ -85,6 +85,34 @@ impl SurfacePlane {
     }
 }
 
+/// An inclusive pixel box; empty when `x0 > x1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Rect {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Rect {
+    const EMPTY: Rect = Rect { x0: usize::MAX, y0: usize::MAX, x1: 0, y1: 0 };
+
+    fn is_empty(&self) -> bool {
+        self.x0 > self.x1 || self.y0 > self.y1
+    }
+
+    fn include(&mut self, x: usize, y: usize) {
+        self.x0 = self.x0.min(x);
+        self.y0 = self.y0.min(y);
+        self.x1 = self.x1.max(x);
+        self.y1 = self.y1.max(y);
+    }
+
+    fn width(&self) -> usize {
+        self.x1 + 1 - self.x0
+    }
+}
+
 /// A per-stream segmenter that keeps its buffers and its plane between frames.
 #[derive(Debug, Clone)]
 pub struct Segmenter {
@@ -94,8 +122,21 @@ pub struct Segmenter {
     rng: u64,
     mask: Vec<u8>,
     labels: Vec<u32>,
-    stack: Vec<u32>,
+    /// connected-component labelling: runs, the first run of each row, union–find parents, sizes
+    runs: Vec<Run>,
+    /// rows of the majority filter
+    bytes: Vec<u8>,
+    row_starts: Vec<u32>,
+    parent: Vec<u32>,
+    sizes: Vec<usize>,
     valid: Vec<u32>,
+    /// per pixel, the interval of depths that are hand (`low > high`: none), for the plane and
+    /// camera of `interval_key`
+    low: Vec<u16>,
+    high: Vec<u16>,
+    /// `Some(hi)` when every interval ends at `hi` (`low` then marks an empty one `u16::MAX`)
+    high_constant: Option<u16>,
+    interval_key: Option<[u64; 9]>,
 }
 
 /// The result of one frame.
@@ -122,8 +163,16 @@ impl Segmenter {
             rng,
             mask: Vec::new(),
             labels: Vec::new(),
-            stack: Vec::new(),
+            runs: Vec::new(),
+            bytes: Vec::new(),
+            row_starts: Vec::new(),
+            parent: Vec::new(),
+            sizes: Vec::new(),
             valid: Vec::new(),
+            low: Vec::new(),
+            high: Vec::new(),
+            high_constant: None,
+            interval_key: None,
         }
     }
 
@@ -166,18 +215,78 @@ impl Segmenter {
             }
             None => (0.0, 0.0, 0.0, None),
         };
+        // without a plane everything in range stands "above" it
+        let (b, c, off, margin) = match offset {
+            Some(off) => (b, c, off, margin),
+            None => (0.0, 1.0, f64::NEG_INFINITY, 0.0),
+        };
+        // Per pixel, the depths that pass — in range and `z·(a·u + b·v + c) − offset > margin` — are
+        // one interval (the test is monotone in z, rounding included), so a map of intervals, made
+        // again only when the plane or the camera changes, turns the per-frame test into two u16
+        // comparisons per pixel.
+        let key = [a, b, c, off, margin, f64::from(lo), f64::from(hi), w as f64, h as f64].map(f64::to_bits);
+        if self.interval_key != Some(key) {
+            self.interval_key = Some(key);
+            self.low.clear();
+            self.high.clear();
+            for v in 0..h {
+                let row_term = b * v as f64 + c;
+                let mut hint = 0u16;
+                for u in 0..w {
+                    let (l, h) = passing_depths(a * u as f64 + row_term, off, margin, lo, hi, hint);
+                    // the boundary is the end that is not lo or hi
+                    hint = if l > lo { l } else { h };
+                    self.low.push(l);
+                    self.high.push(h);
+                }
+            }
+            // when every non-empty interval ends at `hi` (< u16::MAX), an empty one can be written
+            // as starting past it, and the high map is not read
+            let constant = hi < u16::MAX && self.low.iter().zip(&self.high).all(|(l, h)| l > h || *h == hi);
+            self.high_constant = None;
+            if constant {
+                for (l, h) in self.low.iter_mut().zip(&self.high) {
+                    if *l > *h {
+                        *l = u16::MAX;
+                    }
+                }
+                self.high_constant = Some(hi);
+            }
+        }
         self.mask.clear();
         self.mask.resize(w * h, 0);
-        for (v, (row, out)) in depth.chunks_exact(w).zip(self.mask.chunks_exact_mut(w)).enumerate() {
-            let row_term = b * v as f64 + c;
-            for (u, (&d, m)) in row.iter().zip(out.iter_mut()).enumerate() {
-                let in_range = d >= lo && d <= hi;
-                let above = offset.is_none_or(|off| d as f64 * (a * u as f64 + row_term) - off > margin);
-                *m = u8::from(in_range && above);
+        // the box of the thresholded pixels: every later pass runs inside it (the hand is a fraction
+        // of the image)
+        let mut rect = Rect::EMPTY;
+        for (v, (((row, out), low), high)) in depth
+            .chunks_exact(w)
+            .zip(self.mask.chunks_exact_mut(w))
+            .zip(self.low.chunks_exact(w))
+            .zip(self.high.chunks_exact(w))
+            .enumerate()
+        {
+            match self.high_constant {
+                // one map to read (a desk seen from above: every interval ends at the far limit)
+                Some(high) => {
+                    for u in 0..w {
+                        out[u] = u8::from((row[u] >= low[u]) & (row[u] <= high));
+                    }
+                }
+                None => {
+                    for u in 0..w {
+                        out[u] = u8::from((row[u] >= low[u]) & (row[u] <= high[u]));
+                    }
+                }
+            }
+            if out.contains(&1) {
+                let first = out.iter().position(|m| *m != 0).unwrap_or(0);
+                let last = out.iter().rposition(|m| *m != 0).unwrap_or(0);
+                rect.include(first, v);
+                rect.include(last, v);
             }
         }
         if self.params.majority_filter {
-            majority_3x3(&mut self.mask, &mut self.labels, w, h);
+            rect = majority_3x3(&mut self.mask, &mut self.bytes, w, h, rect);
         }
         if self.params.fill_unknown_mm > 0.0 {
             // the desk's distance along the optical axis sets the pixels per mm
@@ -187,10 +296,22 @@ impl Segmenter {
                 fill_unknown(&mut self.mask, depth, &mut self.labels, w, h, r.min(64));
             }
         }
-        let (mut area, mut first) = self.keep_largest_component(w, h);
-        if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h) {
+        if self.params.fill_unknown_mm > 0.0 {
+            // the fill reaches at most its square's half-size beyond the mask
+            rect = Rect::EMPTY;
+            for (v, row) in self.mask.chunks_exact(w).enumerate() {
+                if let (Some(first), Some(last)) = (row.iter().position(|m| *m != 0), row.iter().rposition(|m| *m != 0))
+                {
+                    rect.include(first, v);
+                    rect.include(last, v);
+                }
+            }
+        }
+        // from here on, only the component's box holds mask pixels
+        let (mut area, mut first, rect) = self.keep_largest_component(w, rect);
+        if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h, rect) {
             // the cut may leave crumbs of the arm: take the hand's component again
-            (area, first) = self.keep_largest_component(w, h);
+            (area, first, _) = self.keep_largest_component(w, rect);
         }
         Ok(Segmentation { mask: &self.mask, area, pixels: &self.labels[first..first + area], plane: self.plane })
     }
@@ -284,50 +405,77 @@ impl Segmenter {
     /// the arm's axis runs from there to the mean of the mask's border pixels; pixels beyond the line
     /// across that axis at `wrist_of_palm_radius` palm radii are removed. Returns whether it ran (and so
     /// used `labels` as scratch: the component must be taken again).
-    fn cut_forearm(&mut self, depth: &[u16], w: usize, h: usize) -> bool {
-        let on_border = |i: usize| {
-            let (x, y) = (i % w, i / w);
-            x == 0 || y == 0 || x + 1 == w || y + 1 == h
-        };
+    fn cut_forearm(&mut self, depth: &[u16], w: usize, h: usize, rect: Rect) -> bool {
+        if rect.is_empty() {
+            return false;
+        }
+        // the mask's pixels on the image border (only where the mask's box touches it)
         let (mut bx, mut by, mut nb) = (0.0, 0.0, 0usize);
-        for (i, m) in self.mask.iter().enumerate() {
-            if *m != 0 && on_border(i) {
-                bx += (i % w) as f64;
-                by += (i / w) as f64;
+        let mut border = |x: usize, y: usize| {
+            if self.mask[y * w + x] != 0 {
+                bx += x as f64;
+                by += y as f64;
                 nb += 1;
+            }
+        };
+        for x in rect.x0..=rect.x1 {
+            if rect.y0 == 0 {
+                border(x, 0);
+            }
+            if rect.y1 + 1 == h && h > 1 {
+                border(x, h - 1);
+            }
+        }
+        for y in rect.y0.max(1)..=rect.y1.min(h.saturating_sub(2)) {
+            if rect.x0 == 0 {
+                border(0, y);
+            }
+            if rect.x1 + 1 == w && w > 1 {
+                border(w - 1, y);
             }
         }
         if nb == 0 {
             return false;
         }
-        // chamfer (3-4) distance transform of the mask, two passes, in `labels` as u32
+        // chamfer (3-4) distance transform of the mask inside its box, two passes, in `labels` as
+        // u32, with a frame of background around the box: the box's edges act as the image's
+        // (outside it, the mask is empty) without a test per pixel
+        let (rw, rh) = (rect.width(), rect.y1 + 1 - rect.y0);
+        let pw = rw + 2;
         self.labels.clear();
-        self.labels.extend(self.mask.iter().map(|m| if *m != 0 { u32::MAX / 2 } else { 0 }));
+        self.labels.resize(pw * (rh + 2), 0);
+        const FAR: u32 = u32::MAX / 2;
+        for y in 0..rh {
+            let row = &self.mask[(rect.y0 + y) * w + rect.x0..=(rect.y0 + y) * w + rect.x1];
+            let out = &mut self.labels[(y + 1) * pw + 1..(y + 1) * pw + 1 + rw];
+            for (d, m) in out.iter_mut().zip(row) {
+                *d = if *m != 0 { FAR } else { 0 };
+            }
+            // the forward pass sees no right neighbour: the image's edge there is background
+            out[rw - 1] = out[rw - 1].min(3);
+        }
         let d = &mut self.labels;
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                if d[i] == 0 {
-                    continue;
+        let image_width = w;
+        for y in 1..=rh {
+            let (done, rest) = d.split_at_mut(y * pw);
+            let above = &done[(y - 1) * pw..y * pw];
+            let row = &mut rest[..pw];
+            // the finished row's terms first: no dependency along the row, so this vectorises
+            // (background stays 0: min(0, ·) = 0)
+            for ((r, a), (al, ar)) in
+                row[1..=rw].iter_mut().zip(&above[1..=rw]).zip(above[..rw].iter().zip(&above[2..]))
+            {
+                *r = (*r).min(a + 3).min(al + 4).min(ar + 4);
+            }
+            // then the one along the row
+            let mut left = 0u32;
+            for r in &mut row[1..=rw] {
+                if *r != 0 {
+                    left = (*r).min(left + 3);
+                    *r = left;
+                } else {
+                    left = 0;
                 }
-                let mut v = d[i];
-                // outside the image counts as background
-                if x == 0 || y == 0 || x + 1 == w {
-                    v = v.min(3);
-                }
-                if x > 0 {
-                    v = v.min(d[i - 1] + 3);
-                }
-                if y > 0 {
-                    v = v.min(d[i - w] + 3);
-                    if x > 0 {
-                        v = v.min(d[i - w - 1] + 4);
-                    }
-                    if x + 1 < w {
-                        v = v.min(d[i - w + 1] + 4);
-                    }
-                }
-                d[i] = v;
             }
         }
         // the palm is the widest part in millimetres, not in pixels (a forearm nearer the camera, in a
@@ -335,41 +483,46 @@ impl Segmenter {
         // lies more than two of its radii from where the arm crosses the border (a foreshortened palm
         // can be as narrow as the arm)
         let mut best = (0u32, 0usize);
-        let mut best_mm = 0.0f64;
-        let (ex, ey) = (bx / nb as f64, by / nb as f64);
-        for y in (0..h).rev() {
-            for x in (0..w).rev() {
-                let i = y * w + x;
-                if d[i] == 0 {
+        // distance × depth, exact in integers
+        let mut best_mm = 0u64;
+        // the border's mean in box coordinates
+        let (ex, ey) = (bx / nb as f64 - rect.x0 as f64, by / nb as f64 - rect.y0 as f64);
+        for y in (1..=rh).rev() {
+            let depth_row = &depth[(rect.y0 + y - 1) * image_width + rect.x0..][..rw];
+            let (head, tail) = d.split_at_mut((y + 1) * pw);
+            let below = &tail[..pw];
+            let row = &mut head[y * pw..];
+            for ((r, b), (bl, br)) in
+                row[1..=rw].iter_mut().zip(&below[1..=rw]).zip(below[..rw].iter().zip(&below[2..]))
+            {
+                *r = (*r).min(b + 3).min(bl + 4).min(br + 4);
+            }
+            let mut right = 0u32;
+            for r in row[1..=rw].iter_mut().rev() {
+                if *r != 0 {
+                    right = (*r).min(right + 3);
+                    *r = right;
+                } else {
+                    right = 0;
+                }
+            }
+            // the palm candidate, in the order of a single right-to-left pass
+            for x in (1..=rw).rev() {
+                let v = row[x];
+                if v == 0 {
                     continue;
                 }
-                let mut v = d[i];
-                if x + 1 == w || y + 1 == h {
-                    v = v.min(3);
-                }
-                if x + 1 < w {
-                    v = v.min(d[i + 1] + 3);
-                }
-                if y + 1 < h {
-                    v = v.min(d[i + w] + 3);
-                    if x + 1 < w {
-                        v = v.min(d[i + w + 1] + 4);
-                    }
-                    if x > 0 {
-                        v = v.min(d[i + w - 1] + 4);
-                    }
-                }
-                d[i] = v;
-                let mm = v as f64 * depth[i].max(1) as f64;
-                let from_border = (x as f64 - ex).hypot(y as f64 - ey);
-                if mm > best_mm && from_border > 2.0 * v as f64 / 3.0 {
+                let mm = u64::from(v) * u64::from(depth_row[x - 1].max(1));
+                let (bx, by) = (x - 1, y - 1);
+                if mm > best_mm && far_from(bx as f64 - ex, by as f64 - ey, 2.0 * v as f64 / 3.0) {
                     best_mm = mm;
-                    best = (v, i);
+                    best = (v, by * rw + bx);
                 }
             }
         }
+        let w = rw;
         let radius = best.0 as f64 / 3.0;
-        let (cx, cy) = ((best.1 % w) as f64, (best.1 / w) as f64);
+        let (cx, cy) = ((best.1 % w + rect.x0) as f64, (best.1 / w + rect.y0) as f64);
         let (ax, ay) = (bx / nb as f64 - cx, by / nb as f64 - cy);
         let len = ax.hypot(ay);
         if len < 1e-9 || radius < 1.0 {
@@ -377,56 +530,203 @@ impl Segmenter {
         }
         let (ax, ay) = (ax / len, ay / len);
         let limit = self.params.wrist_of_palm_radius * radius;
-        for (i, m) in self.mask.iter_mut().enumerate() {
-            if *m != 0 && ((i % w) as f64 - cx) * ax + ((i / w) as f64 - cy) * ay > limit {
-                *m = 0;
+        for y in rect.y0..=rect.y1 {
+            let row = &mut self.mask[y * image_width + rect.x0..=y * image_width + rect.x1];
+            for (k, m) in row.iter_mut().enumerate() {
+                if *m != 0 && ((rect.x0 + k) as f64 - cx) * ax + (y as f64 - cy) * ay > limit {
+                    *m = 0;
+                }
             }
         }
         true
     }
 
-    /// Keeps the largest 8-connected component of the mask; returns its area and where its pixels start
-    /// in `labels`. Visited pixels are
-    /// marked in the mask itself (2), and each component's pixels listed once, so the work is
-    /// proportional to the mask, not the image, after one pass over it.
-    fn keep_largest_component(&mut self, w: usize, h: usize) -> (usize, usize) {
-        self.labels.clear(); // the component pixels, component after component
-        let mut best = (0usize, 0usize); // (size, start in labels)
-        for start in 0..w * h {
-            if self.mask[start] != 1 {
-                continue;
+    /// Keeps the largest 8-connected component of the mask (the first in row-major order among equals);
+    /// returns its area and where its pixels (row-major) start in `labels`. Labels runs, not pixels:
+    /// each row's runs of mask pixels, joined by union–find to the runs of the row above that touch
+    /// them (overlapping or diagonal), so the work is proportional to the runs after one slice search
+    /// per row.
+    /// Also returns the component's box.
+    fn keep_largest_component(&mut self, w: usize, rect: Rect) -> (usize, usize, Rect) {
+        self.labels.clear();
+        self.runs.clear();
+        if rect.is_empty() {
+            return (0, 0, Rect::EMPTY);
+        }
+        // runs (row, first x, last x), row by row; `row_starts[k]`: the first run of row rect.y0 + k
+        self.row_starts.clear();
+        for y in rect.y0..=rect.y1 {
+            self.row_starts.push(self.runs.len() as u32);
+            let row = &self.mask[y * w..(y + 1) * w];
+            let mut x = rect.x0;
+            while x <= rect.x1 {
+                let Some(k) = row[x..=rect.x1].iter().position(|&m| m != 0) else { break };
+                let start = x + k;
+                let len = row[start..=rect.x1].iter().position(|&m| m == 0).unwrap_or(rect.x1 + 1 - start);
+                self.runs.push(Run { y: y as u32, x0: start as u32, x1: (start + len - 1) as u32 });
+                x = start + len + 1;
             }
-            let first = self.labels.len();
-            self.stack.clear();
-            self.stack.push(start as u32);
-            self.mask[start] = 2;
-            while let Some(i) = self.stack.pop() {
-                self.labels.push(i);
-                let (x, y) = ((i as usize % w) as i64, (i as usize / w) as i64);
-                for (dx, dy) in NEIGHBOURS_8 {
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
+        }
+        self.row_starts.push(self.runs.len() as u32);
+        // union–find over the runs; a root is the component's first run in row-major order
+        self.parent.clear();
+        self.parent.extend(0..self.runs.len() as u32);
+        fn root(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                let p = parent[i as usize];
+                parent[i as usize] = parent[p as usize]; // path halving
+                i = p;
+            }
+            i
+        }
+        for k in 1..self.row_starts.len() - 1 {
+            let (above, here) = (
+                self.row_starts[k - 1] as usize..self.row_starts[k] as usize,
+                self.row_starts[k] as usize..self.row_starts[k + 1] as usize,
+            );
+            let mut a = above.start;
+            for b in here {
+                let run = self.runs[b];
+                // runs above that end before this one's left diagonal cannot touch it or later ones
+                while a < above.end && self.runs[a].x1 + 1 < run.x0 {
+                    a += 1;
+                }
+                let mut j = a;
+                while j < above.end && self.runs[j].x0 <= run.x1 + 1 {
+                    let (ra, rb) = (root(&mut self.parent, j as u32), root(&mut self.parent, b as u32));
+                    if ra != rb {
+                        // the earlier run becomes the root
+                        let (lo, hi) = (ra.min(rb), ra.max(rb));
+                        self.parent[hi as usize] = lo;
                     }
-                    let n = ny as usize * w + nx as usize;
-                    if self.mask[n] == 1 {
-                        self.mask[n] = 2;
-                        self.stack.push(n as u32);
-                    }
+                    j += 1;
                 }
             }
-            let size = self.labels.len() - first;
+        }
+        // sizes per root; the largest, the first among equals
+        self.sizes.clear();
+        self.sizes.resize(self.runs.len(), 0);
+        for i in 0..self.runs.len() {
+            let r = root(&mut self.parent, i as u32);
+            self.sizes[r as usize] += (self.runs[i].x1 - self.runs[i].x0 + 1) as usize;
+        }
+        let mut best = (0usize, u32::MAX);
+        for (i, &size) in self.sizes.iter().enumerate() {
             if size > best.0 {
-                best = (size, first);
+                best = (size, i as u32);
             }
         }
-        for m in self.mask.iter_mut() {
-            *m = 0;
+        for y in rect.y0..=rect.y1 {
+            self.mask[y * w + rect.x0..=y * w + rect.x1].fill(0);
         }
-        for &i in &self.labels[best.1..best.1 + best.0] {
-            self.mask[i as usize] = 1;
+        if best.0 == 0 {
+            return (0, 0, Rect::EMPTY);
         }
-        best
+        let mut component = Rect::EMPTY;
+        for i in 0..self.runs.len() {
+            if root(&mut self.parent, i as u32) == best.1 {
+                let Run { y, x0, x1 } = self.runs[i];
+                let row = y as usize * w;
+                self.mask[row + x0 as usize..=row + x1 as usize].fill(1);
+                self.labels.extend(row as u32 + x0..=row as u32 + x1);
+                component.include(x0 as usize, y as usize);
+                component.include(x1 as usize, y as usize);
+            }
+        }
+        (best.0, 0, component)
+    }
+}
+
+/// `hypot(dx, dy) > r`, decided from the squares where they are clear by far more than their
+/// rounding, so that `hypot` (slow) is called only at a near tie and the answer is always its own.
+fn far_from(dx: f64, dy: f64, r: f64) -> bool {
+    let (d2, r2) = (dx * dx + dy * dy, r * r);
+    if d2 > r2 * (1.0 + 1e-9) {
+        true
+    } else if d2 < r2 * (1.0 - 1e-9) {
+        false
+    } else {
+        dx.hypot(dy) > r
+    }
+}
+
+/// A run of mask pixels in one row (inclusive).
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    y: u32,
+    x0: u32,
+    x1: u32,
+}
+
+/// The depths `z` (u16, mm) in `lo..=hi` with `z·slope − offset > margin`, as an inclusive interval
+/// (`low > high` when none), evaluated with exactly that floating-point expression: the product
+/// rounds monotonically in `z`, so the passing depths form one half-line, whose end is walked to from
+/// `hint` (the neighbouring pixel's end: a step or two away) and checked against the expression
+/// itself. A hint more than a few steps off is replaced by the quotient's estimate.
+fn passing_depths(slope: f64, offset: f64, margin: f64, lo: u16, hi: u16, hint: u16) -> (u16, u16) {
+    let passes = |z: u32| f64::from(z) * slope - offset > margin;
+    let none = (1, 0);
+    if lo > hi || slope.is_nan() {
+        return none;
+    }
+    let (lo, hi) = (u32::from(lo), u32::from(hi));
+    let quotient = |round: fn(f64) -> f64| {
+        let x = round((offset + margin) / slope);
+        if x.is_nan() { lo } else { x.clamp(f64::from(lo), f64::from(hi)) as u32 }
+    };
+    // walks from `z` to the boundary; `None` if that takes more than `budget` steps
+    let walk = |mut z: u32, budget: u32| -> Option<u32> {
+        let mut steps = 0;
+        if slope > 0.0 {
+            // passing from some z up: the smallest passing z in lo..=hi (hi + 1: none)
+            while z > lo && passes(z - 1) {
+                z -= 1;
+                steps += 1;
+                if steps > budget {
+                    return None;
+                }
+            }
+            while z <= hi && !passes(z) {
+                z += 1;
+                steps += 1;
+                if steps > budget {
+                    return None;
+                }
+            }
+        } else {
+            // passing up to some z: the largest passing z in lo..=hi (lo − 1, as u32::MAX for 0: none)
+            while z < hi && passes(z + 1) {
+                z += 1;
+                steps += 1;
+                if steps > budget {
+                    return None;
+                }
+            }
+            while z >= lo && !passes(z) {
+                if z == 0 {
+                    return Some(u32::MAX);
+                }
+                z -= 1;
+                steps += 1;
+                if steps > budget {
+                    return None;
+                }
+            }
+        }
+        Some(z)
+    };
+    if slope > 0.0 {
+        let hint = u32::from(hint).clamp(lo, hi);
+        let z = walk(hint, 8).or_else(|| walk(quotient(f64::floor), u32::MAX)).unwrap_or(hi + 1);
+        if z > hi { none } else { (z as u16, hi as u16) }
+    } else if slope < 0.0 {
+        let hint = u32::from(hint).clamp(lo, hi);
+        let z = walk(hint, 8).or_else(|| walk(quotient(f64::ceil), u32::MAX)).unwrap_or(u32::MAX);
+        if z == u32::MAX || z < lo { none } else { (lo as u16, z as u16) }
+    } else if passes(lo) {
+        (lo as u16, hi as u16)
+    } else {
+        none
     }
 }
 
@@ -524,33 +824,108 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
     }
 }
 
-fn majority_3x3(mask: &mut [u8], scratch: &mut Vec<u32>, w: usize, h: usize) {
-    if w < 3 || h < 3 {
-        return;
+/// Only the box `rect` (the mask is empty outside it) is filtered: a pixel outside it sees at most 3
+/// set pixels, so it stays unset.
+/// Returns the box of what remains.
+fn majority_3x3(mask: &mut [u8], scratch: &mut Vec<u8>, w: usize, h: usize, rect: Rect) -> Rect {
+    if w < 3 || h < 3 || rect.is_empty() {
+        return rect;
     }
-    // scratch holds 3 rows of the original mask (a ring: the filter writes in place) and column sums
+    majority_3x3_box(mask, scratch, w, rect)
+}
+
+fn majority_3x3_box(mask: &mut [u8], scratch: &mut Vec<u8>, image_width: usize, rect: Rect) -> Rect {
+    // the box as its own image: beyond it, zeros
+    let (x0, y0) = (rect.x0, rect.y0);
+    let (w, h) = (rect.width(), rect.y1 + 1 - rect.y0);
+    let at = |x: usize, y: usize| (y0 + y) * image_width + x0 + x;
+    // scratch holds 3 rows of the original mask (a ring: the filter writes in place) and the column
+    // sums with a zero on either side; all u8 (at most 9), so the passes vectorise
     scratch.clear();
-    scratch.resize(4 * w, 0);
+    scratch.resize(4 * w + 2, 0);
+    let mut out = Rect::EMPTY;
     let (ring, sums) = scratch.split_at_mut(3 * w);
-    for x in 0..w {
-        ring[x] = 0;
-        ring[w + x] = mask[x] as u32;
-    }
+    ring[w..2 * w].copy_from_slice(&mask[at(0, 0)..at(0, 0) + w]);
     for y in 0..h {
         // row r lives in ring slot (r + 1) % 3: rows y − 1 and y are there, row y + 1 (zeros past the
         // end) comes in now, read before this pass overwrites it
         let next = (y + 2) % 3;
-        for x in 0..w {
-            ring[next * w + x] = if y + 1 < h { mask[(y + 1) * w + x] as u32 } else { 0 };
+        if y + 1 < h {
+            ring[next * w..(next + 1) * w].copy_from_slice(&mask[at(0, y + 1)..at(0, y + 1) + w]);
+        } else {
+            ring[next * w..(next + 1) * w].fill(0);
         }
-        for x in 0..w {
-            sums[x] = ring[x] + ring[w + x] + ring[2 * w + x];
+        let (r0, rest) = ring.split_at(w);
+        let (r1, r2) = rest.split_at(w);
+        for (((s, a), b), c) in sums[1..=w].iter_mut().zip(r0).zip(r1).zip(r2) {
+            *s = a + b + c;
         }
-        let row = &mut mask[y * w..(y + 1) * w];
-        for x in 0..w {
-            let left = if x > 0 { sums[x - 1] } else { 0 };
-            let right = if x + 1 < w { sums[x + 1] } else { 0 };
-            row[x] = u8::from(left + sums[x] + right >= 5);
+        let row = &mut mask[at(0, y)..at(0, y) + w];
+        for (x, m) in row.iter_mut().enumerate() {
+            *m = u8::from(sums[x] + sums[x + 1] + sums[x + 2] >= 5);
+        }
+        if row.iter().fold(0, |a, m| a | m) != 0 {
+            let first = row.iter().position(|m| *m != 0).unwrap_or(0);
+            let last = row.iter().rposition(|m| *m != 0).unwrap_or(0);
+            out.include(x0 + first, y0 + y);
+            out.include(x0 + last, y0 + y);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    /// The passing depths by testing every u16.
+    fn brute_force(slope: f64, offset: f64, margin: f64, lo: u16, hi: u16) -> (u16, u16) {
+        let passing: Vec<u16> = (lo..=hi).filter(|&z| f64::from(z) * slope - offset > margin).collect();
+        match (passing.first(), passing.last()) {
+            (Some(&l), Some(&h)) => {
+                assert_eq!(passing.len(), usize::from(h - l) + 1, "not one interval");
+                (l, h)
+            }
+            _ => (1, 0),
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn passing_depths_match_every_depth_tested(
+            slope in prop_oneof![-2.0f64..2.0, -1e-3f64..1e-3, Just(0.0), Just(1e-300), Just(-1e-300)],
+            offset in prop_oneof![-2000.0f64..2000.0, Just(f64::NEG_INFINITY), Just(f64::INFINITY)],
+            margin in 0.0f64..20.0,
+            lo in 0u16..2000,
+            span in 0u16..3000,
+            hint in any::<u16>(),
+        ) {
+            let hi = lo.saturating_add(span);
+            let want = brute_force(slope, offset, margin, lo, hi);
+            let got = passing_depths(slope, offset, margin, lo, hi, hint);
+            let empty = |(l, h): (u16, u16)| l > h;
+            prop_assert!(got == want || (empty(got) && empty(want)), "got {got:?}, want {want:?}");
+        }
+    }
+
+    #[test]
+    fn passing_depths_of_a_desk_plane_row_by_row() {
+        // a tilted desk 500 mm away seen by a VGA camera: every pixel of the map against brute force
+        let camera = PinholeCamera::vga();
+        let n = DVec3::new(0.0, -0.34, -0.94).normalize();
+        let offset = n.dot(DVec3::new(0.0, 0.0, 500.0));
+        let (a, b) = (n.x / camera.fx, n.y / camera.fy);
+        let c = n.z - n.x * camera.cx / camera.fx - n.y * camera.cy / camera.fy;
+        for v in (0..camera.height).step_by(7) {
+            let mut hint = 0;
+            for u in 0..camera.width {
+                let slope = a * u as f64 + (b * v as f64 + c);
+                let got = passing_depths(slope, offset, 5.0, 100, 1500, hint);
+                hint = if got.0 > 100 { got.0 } else { got.1 };
+                assert_eq!(got, brute_force(slope, offset, 5.0, 100, 1500), "pixel ({u}, {v})");
+            }
         }
     }
 }

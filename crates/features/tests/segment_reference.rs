@@ -1,0 +1,259 @@
+//! The segmentation against a plain reference: per-pixel threshold against the fitted plane, a 3×3
+//! majority vote counted pixel by pixel, the largest 8-connected component by flood fill, the forearm
+//! cut by a whole-image chamfer transform, the component again — the straightforward forms of what
+//! `Segmenter` does with interval maps, boxes and run labelling. The masks must be equal, bit for bit.
+
+use mlfm_features::{SegmentParams, Segmenter, SurfacePlane};
+use mlfm_kinematics::PinholeCamera;
+use proptest::prelude::*;
+
+const NEIGHBOURS: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
+
+fn threshold(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>, params: &SegmentParams) -> Vec<u8> {
+    let (w, h) = (camera.width, camera.height);
+    let mut mask = vec![0u8; w * h];
+    for v in 0..h {
+        for u in 0..w {
+            let d = depth[v * w + u];
+            let in_range = d >= params.min_depth_mm && d <= params.max_depth_mm;
+            let above = plane.is_none_or(|pl| {
+                let n = pl.normal;
+                let (a, b) = (n.x / camera.fx, n.y / camera.fy);
+                let c = n.z - n.x * camera.cx / camera.fx - n.y * camera.cy / camera.fy;
+                let row_term = b * v as f64 + c;
+                d as f64 * (a * u as f64 + row_term) - pl.offset > params.above_plane_mm
+            });
+            mask[v * w + u] = u8::from(in_range && above);
+        }
+    }
+    mask
+}
+
+fn majority(mask: &[u8], w: usize, h: usize) -> Vec<u8> {
+    let mut out = vec![0u8; w * h];
+    for y in 0..h as i64 {
+        for x in 0..w as i64 {
+            let mut n = 0;
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (u, v) = (x + dx, y + dy);
+                    if u >= 0 && v >= 0 && u < w as i64 && v < h as i64 {
+                        n += mask[v as usize * w + u as usize] as u32;
+                    }
+                }
+            }
+            out[y as usize * w + x as usize] = u8::from(n >= 5);
+        }
+    }
+    out
+}
+
+/// The largest 8-connected component, the first found in row-major order among equals.
+fn largest(mask: &[u8], w: usize, h: usize) -> Vec<u8> {
+    let mut label = vec![0u32; w * h];
+    let (mut best, mut next) = ((0usize, 0u32), 0u32);
+    for s in 0..w * h {
+        if mask[s] == 0 || label[s] != 0 {
+            continue;
+        }
+        next += 1;
+        label[s] = next;
+        let (mut stack, mut size) = (vec![s], 0);
+        while let Some(i) = stack.pop() {
+            size += 1;
+            let (x, y) = ((i % w) as i64, (i / w) as i64);
+            for (dx, dy) in NEIGHBOURS {
+                let (u, v) = (x + dx, y + dy);
+                if u >= 0 && v >= 0 && u < w as i64 && v < h as i64 {
+                    let n = v as usize * w + u as usize;
+                    if mask[n] != 0 && label[n] == 0 {
+                        label[n] = next;
+                        stack.push(n);
+                    }
+                }
+            }
+        }
+        if size > best.0 {
+            best = (size, next);
+        }
+    }
+    label.iter().map(|l| u8::from(*l == best.1 && best.1 != 0)).collect()
+}
+
+/// The previous implementation's forearm cut, over the whole image.
+fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm_radius: f64) {
+    let on_border = |i: usize| {
+        let (x, y) = (i % w, i / w);
+        x == 0 || y == 0 || x + 1 == w || y + 1 == h
+    };
+    let (mut bx, mut by, mut nb) = (0.0, 0.0, 0usize);
+    for (i, m) in mask.iter().enumerate() {
+        if *m != 0 && on_border(i) {
+            bx += (i % w) as f64;
+            by += (i / w) as f64;
+            nb += 1;
+        }
+    }
+    if nb == 0 {
+        return;
+    }
+    let mut d: Vec<u32> = mask.iter().map(|m| if *m != 0 { u32::MAX / 2 } else { 0 }).collect();
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if d[i] == 0 {
+                continue;
+            }
+            let mut v = d[i];
+            if x == 0 || y == 0 || x + 1 == w {
+                v = v.min(3);
+            }
+            if x > 0 {
+                v = v.min(d[i - 1] + 3);
+            }
+            if y > 0 {
+                v = v.min(d[i - w] + 3);
+                if x > 0 {
+                    v = v.min(d[i - w - 1] + 4);
+                }
+                if x + 1 < w {
+                    v = v.min(d[i - w + 1] + 4);
+                }
+            }
+            d[i] = v;
+        }
+    }
+    let (mut best, mut best_mm) = ((0u32, 0usize), 0.0f64);
+    let (ex, ey) = (bx / nb as f64, by / nb as f64);
+    for y in (0..h).rev() {
+        for x in (0..w).rev() {
+            let i = y * w + x;
+            if d[i] == 0 {
+                continue;
+            }
+            let mut v = d[i];
+            if x + 1 == w || y + 1 == h {
+                v = v.min(3);
+            }
+            if x + 1 < w {
+                v = v.min(d[i + 1] + 3);
+            }
+            if y + 1 < h {
+                v = v.min(d[i + w] + 3);
+                if x + 1 < w {
+                    v = v.min(d[i + w + 1] + 4);
+                }
+                if x > 0 {
+                    v = v.min(d[i + w - 1] + 4);
+                }
+            }
+            d[i] = v;
+            let mm = v as f64 * depth[i].max(1) as f64;
+            if mm > best_mm && (x as f64 - ex).hypot(y as f64 - ey) > 2.0 * v as f64 / 3.0 {
+                best_mm = mm;
+                best = (v, i);
+            }
+        }
+    }
+    let radius = best.0 as f64 / 3.0;
+    let (cx, cy) = ((best.1 % w) as f64, (best.1 / w) as f64);
+    let (ax, ay) = (bx / nb as f64 - cx, by / nb as f64 - cy);
+    let len = ax.hypot(ay);
+    if len < 1e-9 || radius < 1.0 {
+        return;
+    }
+    let (ax, ay) = (ax / len, ay / len);
+    let limit = wrist_of_palm_radius * radius;
+    for (i, m) in mask.iter_mut().enumerate() {
+        if *m != 0 && ((i % w) as f64 - cx) * ax + ((i / w) as f64 - cy) * ay > limit {
+            *m = 0;
+        }
+    }
+}
+
+fn reference(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>, params: &SegmentParams) -> Vec<u8> {
+    let (w, h) = (camera.width, camera.height);
+    let mut mask = threshold(depth, camera, plane, params);
+    if params.majority_filter && w >= 3 && h >= 3 {
+        mask = majority(&mask, w, h);
+    }
+    mask = largest(&mask, w, h);
+    if params.cut_forearm && mask.iter().any(|m| *m != 0) {
+        cut_forearm(&mut mask, depth, w, h, params.wrist_of_palm_radius);
+        mask = largest(&mask, w, h);
+    }
+    mask
+}
+
+/// A tilted desk with blobs standing on it (discs at random heights, one of them an "arm" running
+/// off an edge), sensor-like noise and dropouts.
+fn scene(
+    w: usize,
+    h: usize,
+    blobs: &[(f64, f64, f64, f64)],
+    arm: Option<(usize, f64)>,
+    noise: &[i8],
+    drop: &[bool],
+) -> (Vec<u16>, PinholeCamera) {
+    let camera =
+        PinholeCamera { width: w, height: h, fx: w as f64, fy: w as f64, cx: w as f64 / 2.0, cy: h as f64 / 2.0 };
+    let mut depth = vec![0u16; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            // desk: 500 mm at the top row, nearer toward the bottom (a tilted view)
+            let mut z = 500.0 - 60.0 * y as f64 / h as f64;
+            for (cx, cy, r, height) in blobs {
+                if (x as f64 - cx * w as f64).powi(2) + (y as f64 - cy * h as f64).powi(2) <= (r * w as f64).powi(2) {
+                    z = z.min(500.0 - 60.0 * y as f64 / h as f64 - height);
+                }
+            }
+            if let Some((side, pos)) = arm {
+                let (along, across) = match side % 4 {
+                    0 => (x as f64, y as f64 - pos * h as f64),
+                    1 => (y as f64, x as f64 - pos * w as f64),
+                    2 => ((w - 1 - x) as f64, y as f64 - pos * h as f64),
+                    _ => ((h - 1 - y) as f64, x as f64 - pos * w as f64),
+                };
+                if across.abs() < 0.12 * w as f64 && along < 0.45 * w as f64 {
+                    z = z.min(420.0);
+                }
+            }
+            z += noise[i % noise.len()] as f64 * 0.5;
+            depth[i] = if drop[i % drop.len()] { 0 } else { z.round() as u16 };
+        }
+    }
+    (depth, camera)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn segmentation_equals_the_plain_reference(
+        w in 8usize..90,
+        h in 8usize..70,
+        blobs in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.02f64..0.3, 2.0f64..80.0), 0..5),
+        arm in proptest::option::of((0usize..4, 0.1f64..0.9)),
+        noise in proptest::collection::vec(-12i8..12, 1..64),
+        drop in proptest::collection::vec(proptest::bool::weighted(0.05), 1..97),
+        majority_filter in any::<bool>(),
+        cut_forearm in any::<bool>(),
+        frames in 1usize..4,
+    ) {
+        let (depth, camera) = scene(w, h, &blobs, arm, &noise, &drop);
+        let params = SegmentParams { majority_filter, cut_forearm, ..SegmentParams::default() };
+        let mut segmenter = Segmenter::new(params.clone());
+        // a few frames in a row: the maps and boxes kept between frames must not leak
+        for _ in 0..frames {
+            let seg = segmenter.segment(&depth, &camera).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let want = reference(&depth, &camera, seg.plane, &params);
+            prop_assert_eq!(seg.area, want.iter().filter(|m| **m != 0).count());
+            prop_assert!(seg.mask == &want[..], "masks differ");
+            let mut pixels = seg.pixels.to_vec();
+            pixels.sort_unstable();
+            let listed: Vec<u32> = (0..want.len() as u32).filter(|i| want[*i as usize] != 0).collect();
+            prop_assert_eq!(pixels, listed);
+        }
+    }
+}
