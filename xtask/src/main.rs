@@ -39,7 +39,7 @@ enum Task {
         /// captures kept in color/, decoded by mlfm-ranging into depth/).
         #[arg(long, default_value = "direct")]
         ranging: String,
-        /// typing | static | wave | occlusion | absent | fist.
+        /// typing | static | wave | occlusion | absent | fist | spread.
         #[arg(long, default_value = "typing")]
         kind: String,
         /// The sensor's noise σ at 500 mm (mm), instead of 1.1 mm × the noise level.

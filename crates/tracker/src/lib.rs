@@ -11,6 +11,7 @@
 //! - [`plot`]: minimal PNG line plots.
 //! - [`synth`]: the synthetic typing-sequence generator (a perturbed hand, a forearm, sensor noise).
 
+pub mod feature_eval;
 pub mod freespace;
 pub mod keyboard;
 pub mod pipeline;

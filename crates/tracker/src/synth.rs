@@ -80,10 +80,14 @@ pub enum MotionKind {
     Absent,
     /// A fist (every finger curled in, no fingertip to see) drifting over the keyboard; nothing typed.
     Fist,
+    /// The hand held flat, fingers extended and spread, drifting over the keyboard while it turns about
+    /// its long axis from palm down to palm up (facing the camera) and back; nothing typed. For the
+    /// feature extraction's targets on extended fingers, with the palm either way.
+    Spread,
 }
 
 impl MotionKind {
-    /// Parses `typing|static|wave|occlusion|absent|fist`.
+    /// Parses `typing|static|wave|occlusion|absent|fist|spread`.
     pub fn parse(s: &str) -> Option<MotionKind> {
         Some(match s {
             "typing" => MotionKind::Typing,
@@ -92,6 +96,7 @@ impl MotionKind {
             "occlusion" => MotionKind::Occlusion,
             "absent" => MotionKind::Absent,
             "fist" => MotionKind::Fist,
+            "spread" => MotionKind::Spread,
             _ => return None,
         })
     }
@@ -212,7 +217,8 @@ impl Synth {
         if let Some(c) = text.chars().find(|c| finger_for_key(*c).is_none()) {
             return Err(format!("the text holds {c:?}, which is not a key of the ANSI QWERTY layout"));
         }
-        let types = !matches!(params.kind, MotionKind::Static | MotionKind::Wave | MotionKind::Fist);
+        let types =
+            !matches!(params.kind, MotionKind::Static | MotionKind::Wave | MotionKind::Fist | MotionKind::Spread);
         if types && text.is_empty() {
             return Err("the text to type is empty".into());
         }
@@ -549,6 +555,7 @@ impl Planner<'_> {
             }
             MotionKind::Wave => self.wave(&rest, (3.0 * fps) as usize),
             MotionKind::Fist => self.fist(&rest, (3.0 * fps) as usize),
+            MotionKind::Spread => self.spread(&rest, (4.0 * fps) as usize),
             MotionKind::Typing | MotionKind::Occlusion | MotionKind::Absent => {
                 let mut current = rest;
                 let chars: Vec<char> = text.chars().collect();
@@ -666,6 +673,34 @@ impl Planner<'_> {
             let s = (std::f64::consts::PI * (i + 1) as f64 / frames as f64).sin();
             let mut p = *from;
             p.set_translation(from.translation() + away * smoothstep(s * 1.6));
+            self.poses.push(p);
+        }
+    }
+
+    fn spread(&mut self, rest: &HandPose, frames: usize) {
+        // the hand's long axis (toward the fingers) in the camera frame
+        let long = self.rotation * DVec3::X;
+        let mut flat = *rest;
+        for (k, f) in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little].iter().enumerate() {
+            let d = f.first_dof();
+            flat.0[d + 1] = [-0.2, -0.07, 0.07, 0.2][k];
+            flat.0[d + 2] = 0.05;
+            flat.0[d + 3] = 0.05;
+            flat.0[d + 4] = 0.03;
+        }
+        flat[Dof::ThumbTmAbduction] += 0.3;
+        flat[Dof::ThumbMcpFlexion] = 0.05;
+        flat[Dof::ThumbIpFlexion] = 0.05;
+        let n = frames.max(2);
+        for i in 0..n {
+            let s = i as f64 / n as f64;
+            let t = s * std::f64::consts::TAU;
+            // open the hand over the first fifth, then turn it: palm down → palm up → palm down
+            let mut p = blend(rest, &flat, smoothstep(s / 0.2));
+            let roll = std::f64::consts::FRAC_PI_2 * (1.0 - t.cos());
+            p.set_rotation_vector(mlfm_kinematics::so3::log(so3_about(long, roll) * self.rotation));
+            p.set_translation(rest.translation() + self.up * 45.0 + self.keyboard.row_dir * 40.0 * t.sin());
+            let p = self.tremor(&self.limits.clamp(&p), i);
             self.poses.push(p);
         }
     }

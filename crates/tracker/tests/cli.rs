@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mlfm_tracker::sequence::camera_json;
-use mlfm_tracker::synth::{Synth, SynthParams};
+use mlfm_tracker::synth::{MotionKind, Synth, SynthParams};
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("mlfm-cli-{name}-{}", std::process::id()));
@@ -187,6 +187,29 @@ fn eval_reports_bad_files() {
     fails_with(&["eval", s(&seq), s(&out)], &["events.jsonl:1", "one character"]);
     std::fs::write(seq.join("groundtruth.jsonl"), "[1, 2, 3]\n").unwrap();
     fails_with(&["eval", s(&seq), s(&out)], &["groundtruth.jsonl:1", "frame"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_features_scores_a_sequence_and_reports_bad_files() {
+    let dir = temp("eval_features");
+    let seq = dir.join("seq");
+    let params = SynthParams { text: "g".into(), seed: 29, kind: MotionKind::Spread, ..SynthParams::default() };
+    Synth::new(&params).unwrap().write(&seq, |_, _| {}).unwrap();
+    let (ok, stdout, stderr) = mlfm(&["eval-features", s(&seq)]);
+    assert!(ok, "{stderr}");
+    let last = stdout.lines().last().unwrap_or_default();
+    let summary: serde_json::Value = serde_json::from_str(last).unwrap();
+    // the flat hand's fingers: most found, within the 4 mm goal, few false candidates (the goal of 2
+    // per 100 frames is not met on every seed: 1.4 and 5.7 measured)
+    assert!(summary["found_rate"].as_f64().is_some_and(|r| r > 0.5), "{last}");
+    assert!(summary["false_per_100_frames"].as_f64().is_some_and(|r| r <= 10.0), "{last}");
+    assert!(summary["error_mm"]["mean"].as_f64().is_some_and(|e| e <= 4.0), "{last}");
+    std::fs::write(seq.join("groundtruth.jsonl"), "{\"frame\": 0}\n").unwrap();
+    fails_with(&["eval-features", s(&seq)], &["groundtruth.jsonl:1"]);
+    std::fs::remove_file(seq.join("groundtruth.jsonl")).unwrap();
+    fails_with(&["eval-features", s(&seq)], &["groundtruth.jsonl", "no ground truth"]);
+    fails_with(&["eval-features", s(&dir.join("nowhere"))], &["nowhere", "not a sequence folder"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -77,6 +77,12 @@ enum Command {
         /// The output folder of `mlfm track`.
         dir: PathBuf,
     },
+    /// Score the feature extraction (fingertips found, their 3D error, false ones) against a
+    /// sequence's groundtruth.jsonl.
+    EvalFeatures {
+        /// The sequence folder (camera.json, depth/, groundtruth.jsonl).
+        seq: PathBuf,
+    },
     /// Decode a colour-stripe capture (8-bit RGB PNG or JPEG) to a 16-bit depth PNG (mm) with the rig.
     Range {
         /// The camera image.
@@ -131,6 +137,7 @@ fn run(cli: Cli) -> Result<()> {
             track(&seq, &out, &hand, hand_length, overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
+        Command::EvalFeatures { seq } => eval_features(&seq),
         Command::Range { capture, rig, out } => range(&capture, &rig, &out),
     }
 }
@@ -401,6 +408,37 @@ fn track(
 }
 
 /// `mlfm eval`.
+fn eval_features(seq: &Path) -> Result<()> {
+    let e = mlfm_tracker::feature_eval::evaluate_features(seq)?;
+    let rates = e.found_rate_per_finger();
+    out!("frames {}; per finger: tip visible, found; visible and extended, found", e.frames);
+    for f in Finger::ALL {
+        let i = f.index();
+        out!(
+            "  {:<7} {:5} {:5}   {:5} {:5}  ({:.1} %)",
+            f.name(),
+            e.visible[i],
+            e.visible_found[i],
+            e.extended[i],
+            e.extended_found[i],
+            100.0 * rates[i]
+        );
+    }
+    let [mean, median, p95] = e.error_stats();
+    out!(
+        "extended tips found {:.1} %; 3D error mean {mean:.2} median {median:.2} p95 {p95:.2} mm; false tips {} ({:.1} per 100 frames) of {} detections; labels right {} of {}; extraction median {:.2} ms",
+        100.0 * e.found_rate(),
+        e.false_tips,
+        e.false_per_100_frames(),
+        e.detections,
+        e.labels_right,
+        e.labelled,
+        e.ms_median
+    );
+    out!("{}", e.to_json());
+    Ok(())
+}
+
 fn eval(seq: &Path, dir: &Path) -> Result<()> {
     let e = evaluate(seq, dir)?;
     out!("frames {} (tracked {})", e.frames, e.tracked);
