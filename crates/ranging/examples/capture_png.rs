@@ -1,6 +1,7 @@
-//! A simulated colour-stripe capture of a typing hand over a desk, with its true stripe labels, as
-//! docs/img/stripes_capture.png (left: the camera image; middle: the true stripe index, shadows black;
-//! right: the decoded depth, grey by depth, red where it is more than 5 mm off, black unknown).
+//! A simulated colour-stripe capture of a hand over a desk, decoded, as docs/img/stripes_capture.png:
+//! top the camera image and the decoded stripe labels (black: unknown), bottom the decoded depth (grey
+//! by depth, black unknown) and the error map against the truth (blue −3 mm, white 0, red +3 mm,
+//! magenta more than 5 mm off). Prints the issue's figures for the hand and the desk.
 
 use glam::DVec3;
 use mlfm_kinematics::{Dof, Finger, HandPose, HandShape};
@@ -40,32 +41,60 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         })
         .count();
     let labelled = decoded.stripe.iter().filter(|s| **s >= 0).count();
+    for (name, surface) in [("hand", (|l: u8| l > 0 && l < 32) as fn(u8) -> bool), ("desk", |l: u8| l >= 32)] {
+        let s = mlfm_ranging::score(&decoded, &capture.depth, &capture.stripe, &capture.label, surface);
+        println!(
+            "{name}: {} px seen by both devices, {:.1} % decoded; error mean {:+.3} mm, std {:.3} mm (within 5 mm), {:.2} % gross (> 5 mm)",
+            s.seen,
+            100.0 * s.coverage(),
+            s.mean_mm,
+            s.std_mm,
+            100.0 * s.gross_fraction()
+        );
+    }
     println!(
         "decoded in {ms:.0} ms: {:.1} % of the lit pixels have depth, mean |error| {error:.2} mm; \
          {wrong} of {labelled} labelled pixels carry a wrong stripe",
         100.0 * coverage
     );
     let (w, h) = (capture.width as u32, capture.height as u32);
-    let img = image::RgbImage::from_fn(3 * w, h, |x, y| {
-        if x < w {
-            image::Rgb(capture.rgb[(y * w + x) as usize])
-        } else if x >= 2 * w {
-            let i = (y * w + x - 2 * w) as usize;
-            let z = decoded.depth[i] as f64;
-            if z <= 0.0 {
-                image::Rgb([0, 0, 0])
-            } else {
-                let e = (z - capture.depth[i] as f64).abs();
-                let g = (255.0 * (1.0 - (z - 420.0) / 160.0)).clamp(30.0, 255.0) as u8;
-                if e > 5.0 { image::Rgb([255, 0, 0]) } else { image::Rgb([g, g, g]) }
+    let stripe_colour = |s: i32| {
+        let v = (s as u32 * 53 % 200 + 40) as u8;
+        image::Rgb([v, 255 - v, (s as u32 * 97 % 255) as u8])
+    };
+    // 2 × 2: the capture | the decoded stripe labels (black unknown) / the decoded depth (grey, black
+    // unknown) | the error map (decoded − true: blue −3 mm … white 0 … red +3 mm, magenta beyond 5 mm)
+    let img = image::RgbImage::from_fn(2 * w, 2 * h, |x, y| {
+        let (panel, x, y) = ((x / w) + 2 * (y / h), x % w, y % h);
+        let i = (y * w + x) as usize;
+        let z = decoded.depth[i] as f64;
+        match panel {
+            0 => image::Rgb(capture.rgb[i]),
+            1 => {
+                if decoded.stripe[i] < 0 { image::Rgb([0, 0, 0]) } else { stripe_colour(decoded.stripe[i]) }
             }
-        } else {
-            let s = capture.stripe[(y * w + x - w) as usize];
-            if s < 0 {
-                image::Rgb([0, 0, 0])
-            } else {
-                let v = (s as u32 * 53 % 200 + 40) as u8;
-                image::Rgb([v, 255 - v, (s as u32 * 97 % 255) as u8])
+            2 => {
+                if z <= 0.0 {
+                    image::Rgb([0, 0, 0])
+                } else {
+                    let g = (255.0 * (1.0 - (z - 420.0) / 160.0)).clamp(30.0, 255.0) as u8;
+                    image::Rgb([g, g, g])
+                }
+            }
+            _ => {
+                if z <= 0.0 || capture.depth[i] <= 0.0 {
+                    image::Rgb([0, 0, 0])
+                } else {
+                    let e = z - capture.depth[i] as f64;
+                    if e.abs() > 5.0 {
+                        image::Rgb([255, 0, 255])
+                    } else {
+                        let t = (e / 3.0).clamp(-1.0, 1.0);
+                        let (r, b) = if t > 0.0 { (255.0, 255.0 * (1.0 - t)) } else { (255.0 * (1.0 + t), 255.0) };
+                        let g = 255.0 * (1.0 - t.abs());
+                        image::Rgb([r as u8, g as u8, b as u8])
+                    }
+                }
             }
         }
     });

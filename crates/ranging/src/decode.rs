@@ -81,6 +81,42 @@ fn code_of(rgb: [u8; 3]) -> u8 {
     (0..3).filter(|k| rgb[*k] >= 128).map(|k| 1u8 << k).sum()
 }
 
+/// One colour run along a row.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    /// First pixel and one past the last.
+    start: usize,
+    end: usize,
+    /// Binary colour.
+    color: u8,
+    /// Stripe index, once known.
+    index: Option<usize>,
+}
+
+/// Votes for a run's stripe index: (index, votes), a handful at most.
+#[derive(Default, Clone)]
+struct Votes(Vec<(usize, u32)>);
+
+impl Votes {
+    fn add(&mut self, index: usize) {
+        match self.0.iter_mut().find(|(i, _)| *i == index) {
+            Some(v) => v.1 += 1,
+            None => self.0.push((index, 1)),
+        }
+    }
+
+    /// The most voted index (the first among equals).
+    fn best(&self) -> Option<usize> {
+        let mut best: Option<(usize, u32)> = None;
+        for &(i, n) in &self.0 {
+            if best.is_none_or(|b| n > b.1) {
+                best = Some((i, n));
+            }
+        }
+        best.map(|b| b.0)
+    }
+}
+
 /// Decodes an 8-bit RGB capture (`rgb`, the rig camera's size) to z-depth.
 pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decoded, String> {
     let (w, h) = (rig.camera.width, rig.camera.height);
@@ -93,25 +129,26 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
     let n = params.window.max(2);
     let codes: Vec<u8> = rig.pattern.colors.iter().map(|c| code_of(*c)).collect();
     let used: u16 = codes.iter().map(|c| 1u16 << c).fold(0, |a, b| a | b);
-    let mut windows = std::collections::HashMap::new();
+    // windows of n colours (3 bits each) → their first stripe
+    let pack = |colors: &mut dyn Iterator<Item = u8>| colors.fold(0u64, |key, c| key << 3 | c as u64);
+    let mut windows = std::collections::HashMap::with_capacity(codes.len());
     for (i, win) in codes.windows(n).enumerate() {
-        windows.insert(win.to_vec(), i);
+        windows.insert(pack(&mut win.iter().copied()), i);
     }
-    let linear = |v: u8| (v as f64 / 255.0).powf(params.gamma);
+    // gamma undone by table: 256 values
+    let table: Vec<f64> = (0..=255u8).map(|v| (v as f64 / 255.0).powf(params.gamma)).collect();
+    let linear = |p: [u8; 3]| [table[p[0] as usize], table[p[1] as usize], table[p[2] as usize]];
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
+    let mut rows: Vec<Vec<Run>> = Vec::with_capacity(h);
     let mut colors: Vec<Option<u8>> = Vec::with_capacity(w);
-    type Row = (Vec<(usize, usize, u8)>, Vec<Option<usize>>, Vec<[f64; 3]>);
-    let mut rows: Vec<Row> = Vec::with_capacity(h);
-    let mut lin: Vec<[f64; 3]> = Vec::with_capacity(w);
+    let mut votes: Vec<Votes> = Vec::new();
+    let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
     for y in 0..h {
         let row = &rgb[y * w..(y + 1) * w];
-        lin.clear();
-        lin.extend(row.iter().map(|p| [linear(p[0]), linear(p[1]), linear(p[2])]));
         colors.clear();
         // a colour the slide never shows is a blurred transition between two stripes: unknown
-        colors.extend(lin.iter().map(|c| classify(*c, params.min_signal).filter(|k| used & (1 << k) != 0)));
-        // segments: (start, end exclusive, colour)
-        let mut segments: Vec<(usize, usize, u8)> = Vec::new();
+        colors.extend(row.iter().map(|p| classify(linear(*p), params.min_signal).filter(|k| used & (1 << k) != 0)));
+        let mut runs: Vec<Run> = Vec::new();
         let mut x = 0;
         while x < w {
             let Some(c) = colors[x] else {
@@ -123,73 +160,89 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
                 x += 1;
             }
             if x - start >= params.min_run_px {
-                segments.push((start, x, c));
+                runs.push(Run { start, end: x, color: c, index: None });
             }
         }
-        // votes for stripe indices: segment k at position j of a window starting at stripe i is i + j
-        let mut votes: Vec<std::collections::HashMap<usize, usize>> = vec![Default::default(); segments.len()];
-        for k in 0..segments.len().saturating_sub(n - 1) {
-            // a window must be contiguous: no gap wider than a few pixels between its segments
-            let contiguous = (k..k + n - 1).all(|j| segments[j + 1].0 <= segments[j].1 + 3);
-            if !contiguous {
+        // votes: run k at position j of a window starting at stripe i is stripe i + j
+        votes.clear();
+        votes.resize(runs.len(), Votes::default());
+        for k in 0..runs.len().saturating_sub(n - 1) {
+            // a window must be contiguous: no gap wider than a few pixels between its runs
+            if !(k..k + n - 1).all(|j| runs[j + 1].start <= runs[j].end + 3) {
                 continue;
             }
-            let key: Vec<u8> = segments[k..k + n].iter().map(|s| s.2).collect();
-            if let Some(i) = windows.get(&key) {
+            if let Some(&i) = windows.get(&pack(&mut runs[k..k + n].iter().map(|r| r.color))) {
                 for j in 0..n {
-                    *votes[k + j].entry(i + j).or_insert(0) += 1;
+                    votes[k + j].add(i + j);
                 }
             }
         }
-        let index: Vec<Option<usize>> =
-            votes.iter().map(|v| v.iter().max_by_key(|(_, c)| **c).map(|(i, _)| *i)).collect();
-        rows.push((segments, index, lin.clone()));
+        for (r, v) in runs.iter_mut().zip(&votes) {
+            r.index = v.best();
+        }
+        if std::env::var_os("NOGROUPS").is_none() {
+            identify_short_groups(rig, &codes, &mut runs, y, centre, params);
+        }
+        rows.push(runs);
     }
-    // stripes run along columns: a run no window identified (a finger narrower than a window) takes
-    // the index of the run of its colour that overlaps it in the row above, or below (down, then up)
+    // stripes run along columns: a run still unknown takes the index of the run of its colour that
+    // overlaps it in the row above, or below (down, then up)
     for pass in 0..2 {
         let order: Vec<usize> = if pass == 0 { (1..h).collect() } else { (0..h.saturating_sub(1)).rev().collect() };
         for y in order {
             let from = if pass == 0 { y - 1 } else { y + 1 };
             let (before, after) = if from < y { rows.split_at_mut(y) } else { rows.split_at_mut(from) };
             let (src, dst) = if from < y { (&before[from], &mut after[0]) } else { (&after[0], &mut before[y]) };
-            for k in 0..dst.0.len() {
-                if dst.1[k].is_some() {
+            for k in 0..dst.len() {
+                let run = dst[k];
+                if run.index.is_some() {
                     continue;
                 }
-                let (a, b, c) = dst.0[k];
-                let found = src.0.iter().zip(&src.1).find_map(|(s, i)| {
-                    let overlap = b.min(s.1).saturating_sub(a.max(s.0));
-                    (s.2 == c && 2 * overlap >= (b - a).min(s.1 - s.0)).then_some(*i).flatten()
-                });
-                dst.1[k] = found;
+                let Some(index) = src.iter().find_map(|s| {
+                    let overlap = run.end.min(s.end).saturating_sub(run.start.max(s.start));
+                    (s.color == run.color && 2 * overlap >= (run.end - run.start).min(s.end - s.start))
+                        .then_some(s.index)
+                        .flatten()
+                }) else {
+                    continue;
+                };
+                // an adjacent identified run of this row must be the neighbouring stripe (else the run
+                // above belongs to another surface: a finger over the desk)
+                let left = (k > 0 && dst[k - 1].end + 3 >= run.start).then(|| dst[k - 1].index).flatten();
+                let right = (k + 1 < dst.len() && run.end + 3 >= dst[k + 1].start).then(|| dst[k + 1].index).flatten();
+                if left.is_some_and(|l| l + 1 != index) || right.is_some_and(|r| r != index + 1) {
+                    continue;
+                }
+                dst[k].index = Some(index);
             }
         }
     }
-    for (y, (segments, index, lin)) in rows.iter().enumerate() {
-        for (k, s) in segments.iter().enumerate() {
-            if let Some(i) = index[k] {
-                for x in s.0..s.1 {
-                    out.stripe[y * w + x] = i as i32;
-                }
+    let mut edges: Vec<(f64, f64)> = Vec::new(); // (x, depth)
+    for (y, runs) in rows.iter().enumerate() {
+        let row = &rgb[y * w..(y + 1) * w];
+        for r in runs {
+            if let Some(i) = r.index {
+                out.stripe[y * w + r.start..y * w + r.end].fill(i as i32);
             }
         }
         // edges between consecutive stripes
-        let mut edges: Vec<(f64, f64)> = Vec::new(); // (x, depth)
-        for k in 0..segments.len().saturating_sub(1) {
-            let (Some(a), Some(b)) = (index[k], index[k + 1]) else { continue };
-            if b != a + 1 || segments[k + 1].0 > segments[k].1 + 3 {
+        edges.clear();
+        let grad = |x: usize| -> f64 {
+            if x == 0 || x + 1 >= w {
+                return 0.0;
+            }
+            let (a, b) = (linear(row[x - 1]), linear(row[x + 1]));
+            (0..3).map(|c| (b[c] - a[c]).abs()).sum()
+        };
+        for pair in runs.windows(2) {
+            let (Some(a), Some(b)) = (pair[0].index, pair[1].index) else { continue };
+            if b != a + 1 || pair[1].start > pair[0].end + 3 {
                 continue;
             }
-            // the fastest colour change between the two runs' inner ends
-            let (lo, hi) = (segments[k].1.saturating_sub(2), (segments[k + 1].0 + 2).min(w - 1));
-            let grad = |x: usize| -> f64 {
-                if x == 0 || x + 1 >= w {
-                    return 0.0;
-                }
-                (0..3).map(|c| (lin[x + 1][c] - lin[x - 1][c]).abs()).sum()
-            };
-            let Some(peak) = (lo.max(1)..hi.max(lo.max(1) + 1)).max_by(|p, q| grad(*p).total_cmp(&grad(*q))) else {
+            // the fastest colour change between the two runs: from the first's last pixel to the
+            // second's first (a wider search reaches the next edge when stripes are 2–3 px wide)
+            let (lo, hi) = (pair[0].end.saturating_sub(1).max(1), pair[1].start.min(w - 2));
+            let Some(peak) = (lo..=hi.max(lo)).max_by(|p, q| grad(*p).total_cmp(&grad(*q))) else {
                 continue;
             };
             let (g0, g1, g2) = (grad(peak.saturating_sub(1)), grad(peak), grad(peak + 1));
@@ -202,6 +255,47 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
                 let xi = xe.round().clamp(0.0, (w - 1) as f64) as usize;
                 out.depth[y * w + xi] = p.z as f32;
                 out.confidence[y * w + xi] = 1.0;
+            }
+        }
+        // beyond the last edge of a surface, over the rest of that run (a hand's outline, a shadow's):
+        // extrapolate along the slope of the last two edges of the surface (flat after a single one)
+        let same_surface = |a: (f64, f64), b: (f64, f64)| (a.1 - b.1).abs() <= params.max_step_mm && b.0 - a.0 <= 12.0;
+        for r in runs {
+            if r.index.is_none() {
+                continue;
+            }
+            // edges at this run's left and right ends (edges are in x order)
+            let mid = 0.5 * (r.start + r.end) as f64;
+            let first = edges.partition_point(|e| e.0 < r.start as f64 - 1.0);
+            let split = edges.partition_point(|e| e.0 < mid);
+            let past = edges.partition_point(|e| e.0 <= r.end as f64);
+            let left = (first < split).then_some(first);
+            let right = (split < past).then(|| past - 1);
+            let slope = |k: usize, towards: isize| {
+                let j = k as isize - towards;
+                if j >= 0 && (j as usize) < edges.len() {
+                    let (a, b) = (edges[k], edges[j as usize]);
+                    let (a, b) = if a.0 < b.0 { (a, b) } else { (b, a) };
+                    if same_surface(a, b) {
+                        return (b.1 - a.1) / (b.0 - a.0).max(1e-6);
+                    }
+                }
+                0.0
+            };
+            let mut fill = |from: (f64, f64), s: f64, xs: std::ops::Range<usize>| {
+                for x in xs {
+                    if out.confidence[y * w + x] == 0.0 {
+                        out.depth[y * w + x] = (from.1 + s * (x as f64 - from.0)) as f32;
+                        out.confidence[y * w + x] = 0.4;
+                    }
+                }
+            };
+            match (left, right) {
+                // only a left edge: the run runs on to its end
+                (Some(k), None) => fill(edges[k], slope(k, 1), (edges[k].0.round() as usize + 1)..r.end),
+                // only a right edge: from the run's start
+                (None, Some(k)) => fill(edges[k], slope(k, -1), r.start..(edges[k].0.round() as usize).min(w)),
+                _ => {}
             }
         }
         // between two edges of one surface: interpolate
@@ -220,7 +314,113 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
             }
         }
     }
+    remove_row_streaks(&mut out, w, h, params.max_step_mm);
     Ok(out)
+}
+
+/// A wrong stripe identity (a window read across an occlusion, a propagation from another surface)
+/// puts a whole run at a wrong depth, one row tall: a decoded pixel whose depth differs by more than
+/// `max_step` from the median of the decoded ones within two rows above and below it (at least two
+/// of them) is made unknown.
+fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
+    let depth = out.depth.clone();
+    let mut around = [0f32; 4];
+    for y in 0..h {
+        for x in 0..w {
+            let z = depth[y * w + x];
+            if z <= 0.0 {
+                continue;
+            }
+            let mut n = 0;
+            for yy in y.saturating_sub(2)..(y + 3).min(h) {
+                let v = depth[yy * w + x];
+                if yy != y && v > 0.0 {
+                    around[n] = v;
+                    n += 1;
+                }
+            }
+            if n < 2 {
+                continue;
+            }
+            let around = &mut around[..n];
+            around.sort_by(f32::total_cmp);
+            let median = if n % 2 == 1 { around[n / 2] } else { 0.5 * (around[n / 2 - 1] + around[n / 2]) };
+            if ((z - median) as f64).abs() > max_step {
+                let i = y * w + x;
+                out.depth[i] = 0.0;
+                out.confidence[i] = 0.0;
+            }
+        }
+    }
+}
+
+/// Identities for groups of adjacent runs shorter than a window (a finger crossed by two or three
+/// stripes) that no window identified: the stripe sequences with the group's colours are few and
+/// far apart in depth (a pair of colours recurs every ~`k²` stripes), so the one whose depth lies
+/// near the row's identified surfaces — from 250 mm in front of the nearest to 30 mm behind it —
+/// is taken when it is the only one.
+fn identify_short_groups(
+    rig: &Rig,
+    codes: &[u8],
+    runs: &mut [Run],
+    y: usize,
+    centre: impl Fn(usize) -> f64,
+    params: &DecodeParams,
+) {
+    // depth of each identified run, at its centre
+    let depth_of = |r: &Run| {
+        let i = r.index?;
+        let x = 0.5 * (r.start + r.end - 1) as f64;
+        rig.triangulate(DVec2::new(x, y as f64), centre(i), params.z_range.0, params.z_range.1).map(|p| p.z)
+    };
+    let known: Vec<(f64, f64)> =
+        runs.iter().filter_map(|r| depth_of(r).map(|z| (0.5 * (r.start + r.end) as f64, z))).collect();
+    if known.is_empty() {
+        return;
+    }
+    let mut k = 0;
+    while k < runs.len() {
+        if runs[k].index.is_some() {
+            k += 1;
+            continue;
+        }
+        // the group: unidentified runs, each within 3 px of the next
+        let mut end = k + 1;
+        while end < runs.len() && runs[end].index.is_none() && runs[end].start <= runs[end - 1].end + 3 {
+            end += 1;
+        }
+        let m = end - k;
+        if m >= 2 {
+            let x_mid = 0.5 * (runs[k].start + runs[end - 1].end) as f64;
+            let z_ref = known
+                .iter()
+                .min_by(|a, b| (a.0 - x_mid).abs().total_cmp(&(b.0 - x_mid).abs()))
+                .map(|k| k.1)
+                .unwrap_or(0.0);
+            let boundary = DVec2::new(runs[k].end as f64 - 0.5, y as f64);
+            let mut found: Option<usize> = None;
+            let mut count = 0;
+            for i in 0..codes.len().saturating_sub(m - 1) {
+                if (0..m).any(|j| codes[i + j] != runs[k + j].color) {
+                    continue;
+                }
+                let Some(p) = rig.triangulate(boundary, rig.pattern.edge(i + 1), params.z_range.0, params.z_range.1)
+                else {
+                    continue;
+                };
+                if p.z >= z_ref - 250.0 && p.z <= z_ref + 30.0 {
+                    found = Some(i);
+                    count += 1;
+                }
+            }
+            if let (Some(i), 1) = (found, count) {
+                for j in 0..m {
+                    runs[k + j].index = Some(i + j);
+                }
+            }
+        }
+        k = end;
+    }
 }
 
 /// Mean absolute depth error (mm) of a decoded map against the truth over pixels both know, and the
@@ -240,4 +440,68 @@ pub fn depth_error(decoded: &Decoded, truth: &[f32], lit: &[i32]) -> (f64, f64) 
         }
     }
     (sum / n.max(1) as f64, lit_decoded as f64 / lit_n.max(1) as f64)
+}
+
+/// A decoded map scored against a simulated capture's truth, over the pixels of one surface (the hand,
+/// say) that both devices see (a true stripe lights them): the figures.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DecodeScore {
+    /// Pixels of the surface that both devices see.
+    pub seen: usize,
+    /// Of those, the ones decoded (a depth).
+    pub decoded: usize,
+    /// Signed mean error (decoded − true, mm) over the decoded ones without gross errors.
+    pub mean_mm: f64,
+    /// Standard deviation of the error (mm) over the same.
+    pub std_mm: f64,
+    /// Decoded pixels more than 5 mm off.
+    pub gross: usize,
+}
+
+impl DecodeScore {
+    /// Fraction of the seen pixels decoded.
+    pub fn coverage(&self) -> f64 {
+        self.decoded as f64 / self.seen.max(1) as f64
+    }
+
+    /// Fraction of the decoded pixels more than 5 mm off.
+    pub fn gross_fraction(&self) -> f64 {
+        self.gross as f64 / self.decoded.max(1) as f64
+    }
+}
+
+/// Scores `decoded` against a capture's truth over the pixels where `surface(label)` holds and a true
+/// stripe lies (`truth_stripe >= 0`).
+pub fn score(
+    decoded: &Decoded,
+    truth_depth: &[f32],
+    truth_stripe: &[i32],
+    labels: &[u8],
+    surface: impl Fn(u8) -> bool,
+) -> DecodeScore {
+    let mut s = DecodeScore::default();
+    let (mut sum, mut sum2, mut n) = (0.0, 0.0, 0usize);
+    for i in 0..decoded.depth.len().min(truth_depth.len()).min(truth_stripe.len()).min(labels.len()) {
+        if !surface(labels[i]) || truth_stripe[i] < 0 || truth_depth[i] <= 0.0 {
+            continue;
+        }
+        s.seen += 1;
+        if decoded.depth[i] <= 0.0 {
+            continue;
+        }
+        s.decoded += 1;
+        let e = (decoded.depth[i] - truth_depth[i]) as f64;
+        if e.abs() > 5.0 {
+            s.gross += 1;
+        } else {
+            sum += e;
+            sum2 += e * e;
+            n += 1;
+        }
+    }
+    if n > 0 {
+        s.mean_mm = sum / n as f64;
+        s.std_mm = (sum2 / n as f64 - s.mean_mm * s.mean_mm).max(0.0).sqrt();
+    }
+    s
 }

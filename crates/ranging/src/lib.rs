@@ -44,7 +44,7 @@ mod pattern;
 mod rig;
 mod simulate;
 
-pub use decode::{DecodeParams, Decoded, decode, depth_error};
+pub use decode::{DecodeParams, DecodeScore, Decoded, decode, depth_error, score};
 pub use device::Device;
 pub use error::Error;
 pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};

@@ -153,28 +153,94 @@ impl Rig {
 
     /// The camera-frame point on the viewing ray of camera pixel `pixel` whose projector coordinate is
     /// `coordinate` (a stripe edge or centre), between `z_min` and `z_max` mm; `None` where the ray
-    /// never meets it there. Distortion of both devices is handled: the ray is undistorted, and the
-    /// projector coordinate along it is solved for by bisection (it is monotonic along a ray over the
-    /// depths a rig sees, except where the ray is parallel to the stripe planes).
+    /// never meets it there. Distortion of both devices is handled: the ray is undistorted; without
+    /// projector distortion the stripe's points form a plane, met in closed form; with it, the
+    /// projector coordinate along the ray is solved for by regula falsi (it is monotonic along a ray
+    /// over the depths a rig sees, except where the ray is parallel to the stripe planes).
     pub fn triangulate(&self, pixel: DVec2, coordinate: f64, z_min: f64, z_max: f64) -> Option<DVec3> {
         let ray = self.camera.ray(pixel);
+        self.triangulate_ray(ray, coordinate, z_min, z_max)
+    }
+
+    /// [`Rig::triangulate`] for a camera ray already undistorted (any length, positive z).
+    pub fn triangulate_ray(&self, ray: DVec3, coordinate: f64, z_min: f64, z_max: f64) -> Option<DVec3> {
+        let ray = ray / ray.z;
+        // Without projector distortion the points of one projector coordinate form a plane through
+        // its centre (skew included): the ray meets it in closed form.
+        let p = &self.projector;
+        let normal_in_projector = match self.pattern.orientation {
+            Orientation::Vertical => DVec3::new(p.fx, p.fx * p.skew, -(coordinate - p.cx)),
+            Orientation::Horizontal => DVec3::new(0.0, p.fy, -(coordinate - p.cy)),
+        };
+        let r = self.projector_from_camera.matrix3;
+        let t = self.projector_from_camera.translation;
+        let normal = r.transpose() * normal_in_projector;
+        let denominator = normal.dot(ray);
+        let plane_z = (denominator.abs() > 1e-12).then(|| -normal_in_projector.dot(t) / denominator);
+        if p.distortion.iter().all(|k| *k == 0.0) {
+            let z = plane_z?;
+            let point = ray * z;
+            let in_front = self.projector_from_camera.transform_point3(point).z > 1e-9;
+            return (z >= z_min && z <= z_max && in_front).then_some(point);
+        }
+        // With distortion, the plane's depth seeds a bracket of ±5 % for the iteration below (the
+        // whole range when that bracket holds no root)
         let f = |z: f64| self.projector_coordinate(ray * z).map(|c| c - coordinate);
-        let (mut lo, mut hi) = (z_min, z_max);
-        let (mut flo, fhi) = (f(lo)?, f(hi)?);
+        if let Some(z0) = plane_z.filter(|z| z.is_finite() && *z > 0.0) {
+            let (lo, hi) = ((0.95 * z0).max(z_min), (1.05 * z0).min(z_max));
+            if lo < hi
+                && let (Some(a), Some(b)) = (f(lo), f(hi))
+                && a.signum() != b.signum()
+            {
+                return self.solve_along(ray, &f, lo, hi, a, b);
+            }
+        }
+        let (lo, hi) = (z_min, z_max);
+        let (flo, fhi) = (f(lo)?, f(hi)?);
         if flo.signum() == fhi.signum() {
             return None;
         }
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            let fm = f(mid)?;
-            if fm.signum() == flo.signum() {
-                lo = mid;
-                flo = fm;
-            } else {
-                hi = mid;
+        self.solve_along(ray, &f, lo, hi, flo, fhi)
+    }
+
+    /// The root of `f` (projector coordinate minus the sought one along `ray` at depth z) in a bracket.
+    fn solve_along(
+        &self,
+        ray: DVec3,
+        f: &impl Fn(f64) -> Option<f64>,
+        lo: f64,
+        hi: f64,
+        flo: f64,
+        fhi: f64,
+    ) -> Option<DVec3> {
+        let (mut lo, mut hi, mut flo, mut fhi) = (lo, hi, flo, fhi);
+        // regula falsi with the Illinois step (the coordinate is smooth in z: a few steps where
+        // bisection takes sixty), the bracket kept so it cannot leave [z_min, z_max]
+        let mut side = 0i8;
+        for _ in 0..100 {
+            let z = (lo * fhi - hi * flo) / (fhi - flo);
+            let z = if z.is_finite() && z > lo && z < hi { z } else { 0.5 * (lo + hi) };
+            let fz = f(z)?;
+            if fz == 0.0 || hi - lo < 1e-7 {
+                return Some(ray * z);
             }
-            if hi - lo < 1e-7 {
-                break;
+            if fz.signum() == flo.signum() {
+                lo = z;
+                flo = fz;
+                if side == -1 {
+                    fhi *= 0.5;
+                }
+                side = -1;
+            } else {
+                hi = z;
+                fhi = fz;
+                if side == 1 {
+                    flo *= 0.5;
+                }
+                side = 1;
+            }
+            if fz.abs() < 1e-9 {
+                return Some(ray * z);
             }
         }
         Some(ray * (0.5 * (lo + hi)))

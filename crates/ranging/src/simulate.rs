@@ -35,6 +35,9 @@ pub struct CaptureParams {
     pub gamma: f64,
     /// Seed of the noise.
     pub seed: u64,
+    /// Rays per pixel along each axis (n × n over the pixel's area, averaged): 1 samples the centre
+    /// only.
+    pub samples_per_axis: usize,
 }
 
 impl Default for CaptureParams {
@@ -53,6 +56,7 @@ impl Default for CaptureParams {
             read_noise: 0.005,
             gamma: 2.2,
             seed: 1,
+            samples_per_axis: 3,
         }
     }
 }
@@ -70,6 +74,9 @@ pub struct Capture {
     pub depth: Vec<f32>,
     /// True stripe index per pixel, `-1` where no stripe lights the surface (shadow, outside).
     pub stripe: Vec<i32>,
+    /// What the pixel's ray hit, labelled as `mlfm_models::render` does: 0 nothing, `1 + segment` the
+    /// hand, [`PLANE_LABEL`]` + k` plane k.
+    pub label: Vec<u8>,
 }
 
 fn splitmix(state: &mut u64) -> f64 {
@@ -124,34 +131,60 @@ pub fn simulate(rig: &Rig, scene: &Scene, params: &CaptureParams) -> Capture {
     let mut linear = vec![DVec3::ZERO; w * h];
     let mut depth = vec![0f32; w * h];
     let mut stripe = vec![-1i32; w * h];
+    let mut label = vec![0u8; w * h];
+    // the light reaching the camera along the ray through (sub)pixel (u, v): radiance, and what the
+    // ray met (camera-frame point, label, stripe lighting it)
+    let radiance = |u: f64, v: f64| -> (DVec3, Option<(DVec3, u8, Option<usize>)>) {
+        let dir = rig.camera.ray(DVec2::new(u, v));
+        let Some(hit) = scene.cast(DVec3::ZERO, dir, f64::INFINITY) else { return (DVec3::ZERO, None) };
+        let p = dir * hit.t;
+        let albedo = DVec3::from_array(if hit.label >= PLANE_LABEL { params.desk_albedo } else { params.skin_albedo });
+        let mut light = DVec3::splat(params.ambient);
+        let mut lit_by = None;
+        // lit by the projector when nothing lies between its centre and the point
+        let to_point = p - projector_centre;
+        let distance = to_point.length();
+        let seen = scene.cast(projector_centre, to_point / distance, distance * (1.0 - 1e-4) - 0.05).is_none();
+        if seen && let Some(coordinate) = rig.projector_coordinate(p) {
+            let in_image = match rig.pattern.orientation {
+                Orientation::Vertical => coordinate > -0.5 && coordinate < rig.projector.width as f64 - 0.5,
+                Orientation::Horizontal => coordinate > -0.5 && coordinate < rig.projector.height as f64 - 0.5,
+            };
+            if let Some(s) = rig.pattern.stripe_at(coordinate).filter(|_| in_image) {
+                lit_by = Some(s);
+                let c = rig.pattern.colors[s];
+                let projected = DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) / 255.0;
+                let cosine = hit.normal.dot(-to_point / distance).max(0.0);
+                light += params.crosstalk * projected * cosine;
+            }
+        }
+        (albedo * light, Some((p, hit.label, lit_by)))
+    };
+    let n = params.samples_per_axis.max(1);
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
-            let dir = rig.camera.ray(DVec2::new(x as f64, y as f64));
-            let Some(hit) = scene.cast(DVec3::ZERO, dir, f64::INFINITY) else { continue };
-            let p = dir * hit.t;
-            depth[i] = p.z as f32;
-            let albedo =
-                DVec3::from_array(if hit.label >= PLANE_LABEL { params.desk_albedo } else { params.skin_albedo });
-            let mut light = DVec3::splat(params.ambient);
-            // lit by the projector when nothing lies between its centre and the point
-            let to_point = p - projector_centre;
-            let distance = to_point.length();
-            let seen = scene.cast(projector_centre, to_point / distance, distance * (1.0 - 1e-4) - 0.05).is_none();
-            if seen && let Some(coordinate) = rig.projector_coordinate(p) {
-                let in_image = match rig.pattern.orientation {
-                    Orientation::Vertical => coordinate > -0.5 && coordinate < rig.projector.width as f64 - 0.5,
-                    Orientation::Horizontal => coordinate > -0.5 && coordinate < rig.projector.height as f64 - 0.5,
-                };
-                if let Some(s) = rig.pattern.stripe_at(coordinate).filter(|_| in_image) {
-                    stripe[i] = s as i32;
-                    let c = rig.pattern.colors[s];
-                    let projected = DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64) / 255.0;
-                    let cosine = hit.normal.dot(-to_point / distance).max(0.0);
-                    light += params.crosstalk * projected * cosine;
-                }
+            // the truth at the pixel's centre
+            let (centre, met) = radiance(x as f64, y as f64);
+            if let Some((p, l, s)) = met {
+                depth[i] = p.z as f32;
+                label[i] = l;
+                stripe[i] = s.map_or(-1, |s| s as i32);
             }
-            linear[i] = albedo * light;
+            // the pixel's light: its area, sampled n × n (a sensor integrates; a single ray per pixel
+            // would put every edge at a pixel boundary)
+            linear[i] = if n == 1 {
+                centre
+            } else {
+                let mut sum = DVec3::ZERO;
+                for sy in 0..n {
+                    for sx in 0..n {
+                        let (du, dv) = ((sx as f64 + 0.5) / n as f64 - 0.5, (sy as f64 + 0.5) / n as f64 - 0.5);
+                        sum += radiance(x as f64 + du, y as f64 + dv).0;
+                    }
+                }
+                sum / (n * n) as f64
+            };
         }
     }
     blur(&mut linear, w, h, params.blur_px);
@@ -167,5 +200,5 @@ pub fn simulate(rig: &Rig, scene: &Scene, params: &CaptureParams) -> Capture {
             [channel(v.x, &mut state), channel(v.y, &mut state), channel(v.z, &mut state)]
         })
         .collect();
-    Capture { width: w, height: h, rgb, depth, stripe }
+    Capture { width: w, height: h, rgb, depth, stripe, label }
 }

@@ -152,7 +152,26 @@ fn simulated_capture_is_consistent() {
     let decoded = mlfm_ranging::decode(&rig, &capture.rgb, &params).unwrap();
     let (error, coverage) = mlfm_ranging::depth_error(&decoded, &capture.depth, &capture.stripe);
     println!("decoded: coverage {coverage:.3}, mean error {error:.2} mm");
-    assert!(coverage > 0.6 && error < 3.0, "coverage {coverage}, error {error} mm");
+    assert!(coverage > 0.85 && error < 1.5, "coverage {coverage}, error {error} mm");
+    // the issue's figures over each surface that both devices see
+    // (a 320×240 camera of f = 300 px: one pixel is 8.7 mm of depth on the wall, hence a wider std)
+    for (name, surface, min_coverage, max_std, max_gross) in [
+        ("ball", (|l: u8| l > 0 && l < 32) as fn(u8) -> bool, 0.65, 1.2, 0.03),
+        ("wall", |l: u8| l >= 32, 0.9, 1.5, 0.005),
+    ] {
+        let s = mlfm_ranging::score(&decoded, &capture.depth, &capture.stripe, &capture.label, surface);
+        println!(
+            "{name}: {} px seen, {:.1} % decoded, error mean {:+.3} mm, std {:.3} mm, {:.2} % gross",
+            s.seen,
+            100.0 * s.coverage(),
+            s.mean_mm,
+            s.std_mm,
+            100.0 * s.gross_fraction()
+        );
+        assert!(s.coverage() >= min_coverage, "{name}: {s:?}");
+        assert!(s.mean_mm.abs() <= 0.3 && s.std_mm <= max_std, "{name}: {s:?}");
+        assert!(s.gross_fraction() <= max_gross, "{name}: {s:?}");
+    }
     assert!(mlfm_ranging::decode(&rig, &capture.rgb[1..], &params).is_err());
 }
 
@@ -169,4 +188,45 @@ proptest! {
         let decoded = mlfm_ranging::decode(&rig, &pixels, &mlfm_ranging::DecodeParams::default()).unwrap();
         prop_assert!(decoded.depth.iter().all(|z| z.is_finite() && *z >= 0.0));
     }
+}
+
+/// The default-sized rig of the examples (640×480, 8-px stripes, 6 colours, window 4) on a hand over
+/// a desk at 470–520 mm: the issue's figures, measured (docs/RANGING.md). The desk meets the targets
+/// (≥ 95 % decoded, mean within ±0.15 mm, std ≤ 1.1 mm, ≤ 0.5 % gross); the hand does not yet
+/// (outline pixels at grazing angles): its bounds here are today's figures with a margin.
+#[test]
+fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
+    use mlfm_kinematics::{Dof, Finger, HandPose, HandShape};
+    use mlfm_models::{HandModel, Plane, Scene};
+    use mlfm_ranging::{CaptureParams, DecodeParams, decode, score, simulate};
+    let rig = Rig::parse_json(
+        r#"{"camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
+            "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
+            "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
+            "pattern": {"orientation": "vertical", "stripe_width_px": 8, "offset_px": 0,
+                        "de_bruijn": {"colors": 6, "window": 4}}}"#,
+    )
+    .unwrap();
+    let model = HandModel::new(&HandShape::default()).unwrap();
+    let mut pose = HandPose::default();
+    pose.set_translation(DVec3::new(0.0, 70.0, 470.0));
+    pose.set_rotation_vector(DVec3::new(0.2, 0.0, -std::f64::consts::FRAC_PI_2));
+    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        pose.0[f.first_dof() + 2] = 0.35;
+        pose.0[f.first_dof() + 3] = 0.5;
+    }
+    pose[Dof::ThumbMcpFlexion] = 0.3;
+    let skinned = model.skin.skin(&model.kinematics.forward(&pose));
+    let desk = Plane::through(DVec3::new(0.0, 0.0, 520.0), DVec3::new(0.0, -0.3, -1.0));
+    let scene = Scene::default().with_skin(&model.skin, &skinned).unwrap().with_plane(desk);
+    let capture = simulate(&rig, &scene, &CaptureParams::default());
+    let decoded = decode(&rig, &capture.rgb, &DecodeParams::default()).unwrap();
+    let hand = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
+    let desk = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
+    println!("hand {hand:?}\ndesk {desk:?}");
+    assert!(desk.coverage() >= 0.95 && desk.mean_mm.abs() <= 0.15 && desk.std_mm <= 1.1, "{desk:?}");
+    assert!(desk.gross_fraction() <= 0.005, "{desk:?}");
+    assert!(hand.seen > 10_000, "{hand:?}");
+    assert!(hand.coverage() >= 0.74 && hand.mean_mm.abs() <= 0.2 && hand.std_mm <= 1.0, "{hand:?}");
+    assert!(hand.gross_fraction() <= 0.015, "{hand:?}");
 }
