@@ -71,7 +71,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match panel {
             0 => image::Rgb(capture.rgb[i]),
             1 => {
-                if decoded.stripe[i] < 0 { image::Rgb([0, 0, 0]) } else { stripe_colour(decoded.stripe[i]) }
+                if decoded.stripe[i] < 0 {
+                    image::Rgb([0, 0, 0])
+                } else {
+                    stripe_colour(decoded.stripe[i])
+                }
             }
             2 => {
                 if z <= 0.0 {
