@@ -251,6 +251,36 @@ fn range_reports_bad_files() {
     assert!(ok, "{err}");
     let depth = image::open(&out).unwrap();
     assert_eq!((depth.width(), depth.height(), depth.color()), (64, 48, image::ColorType::L16));
+    // the sequence form: color/ → depth/ + camera.json; an unreadable capture is named and skipped,
+    // the others written, the exit status non-zero
+    let seq = dir.join("seq");
+    fails_with(&["range", s(&dir), "--rig", s(&rig), "--out", s(&seq)], &["color", "cannot list"]);
+    std::fs::create_dir_all(seq.join("color")).unwrap();
+    fails_with(&["range", s(&seq), "--rig", s(&rig), "--out", s(&seq)], &["color", "no captures"]);
+    std::fs::copy(&capture, seq.join("color/000000.png")).unwrap();
+    std::fs::copy(&capture, seq.join("color/000002.png")).unwrap();
+    std::fs::write(seq.join("color/000001.png"), b"junk").unwrap();
+    let decoded = dir.join("decoded");
+    fails_with(&["range", s(&seq), "--rig", s(&rig), "--out", s(&decoded)], &["000001.png", "1 of 3"]);
+    assert!(decoded.join("depth/000000.png").exists() && decoded.join("depth/000002.png").exists());
+    assert!(!decoded.join("depth/000001.png").exists());
+    let camera = mlfm_features::read_camera_json(&decoded.join("camera.json")).unwrap();
+    assert_eq!((camera.width, camera.height, camera.fx, camera.cx), (64, 48, 60.0, 31.5));
+    std::fs::remove_file(seq.join("color/000001.png")).unwrap();
+    let (ok, _, err) = mlfm(&["range", s(&seq), "--rig", s(&rig), "--out", s(&seq)]);
+    assert!(ok, "{err}");
+    assert!(seq.join("depth/000002.png").exists() && seq.join("camera.json").exists());
+    // a camera with lens distortion: the depth is resampled to its ideal pinhole image
+    let distorted = dir.join("distorted.json");
+    std::fs::write(
+        &distorted,
+        good_rig.replace(r#""cy": 23.5}"#, r#""cy": 23.5, "distortion": [-0.2, 0.05, 0, 0, 0]}"#),
+    )
+    .unwrap();
+    let (ok, stdout, err) = mlfm(&["range", s(&seq), "--rig", s(&distorted), "--out", s(&decoded)]);
+    assert!(ok && stdout.contains("resampled"), "{stdout}{err}");
+    let depth = image::open(decoded.join("depth/000000.png")).unwrap();
+    assert_eq!((depth.width(), depth.height()), (64, 48));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -84,13 +84,17 @@ enum Command {
         seq: PathBuf,
     },
     /// Decode a colour-stripe capture (8-bit RGB PNG or JPEG) to a 16-bit depth PNG (mm) with the rig.
+    ///
+    /// Given a sequence folder instead of an image, decodes every color/NNNNNN.png (or .jpg) into
+    /// OUT/depth/NNNNNN.png and writes OUT/camera.json (the shared sequence format; with lens
+    /// distortion or skew, the depth is resampled to the camera's ideal pinhole image).
     Range {
-        /// The camera image.
+        /// The camera image, or a sequence folder with color/.
         capture: PathBuf,
         /// The rig (shared/docs/rig-format.md).
         #[arg(long)]
         rig: PathBuf,
-        /// The depth PNG to write.
+        /// The depth PNG to write, or for a sequence the output sequence folder (may be the same).
         #[arg(long)]
         out: PathBuf,
     },
@@ -464,6 +468,25 @@ fn eval(seq: &Path, dir: &Path) -> Result<()> {
 /// `mlfm range`: one capture to one depth frame.
 fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
     let rig = mlfm_ranging::Rig::read(rig_path)?;
+    if capture.is_dir() {
+        return range_sequence(capture, &rig, rig_path, out);
+    }
+    let t = Instant::now();
+    let depth = decode_capture(capture, &rig, rig_path)?;
+    mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
+    let known = depth.iter().filter(|z| **z > 0).count();
+    out!(
+        "{}: {known} of {} pixels with depth in {:.0} ms; wrote {}",
+        capture.display(),
+        depth.len(),
+        t.elapsed().as_secs_f64() * 1e3,
+        out.display()
+    );
+    Ok(())
+}
+
+/// One capture decoded to u16 mm on the rig camera's own (distorted) pixels.
+fn decode_capture(capture: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path) -> Result<Vec<u16>> {
     let image = image::open(capture).with_context(|| format!("{}: not a readable image", capture.display()))?;
     let image::DynamicImage::ImageRgb8(rgb) = image else {
         anyhow::bail!("{}: expected an 8-bit RGB image, got {:?}", capture.display(), image.color());
@@ -479,18 +502,105 @@ fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
         );
     }
     let pixels: Vec<[u8; 3]> = rgb.pixels().map(|p| p.0).collect();
-    let t = Instant::now();
-    let decoded = mlfm_ranging::decode(&rig, &pixels, &mlfm_ranging::DecodeParams::default())
+    let decoded = mlfm_ranging::decode(rig, &pixels, &mlfm_ranging::DecodeParams::default())
         .map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
-    let depth: Vec<u16> = decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect();
-    mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
-    let known = depth.iter().filter(|z| **z > 0).count();
+    Ok(decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect())
+}
+
+/// `mlfm range SEQ --rig RIG --out OUT`: color/ → OUT/depth/ + OUT/camera.json. A frame that cannot
+/// be decoded is reported and skipped; the others are written; the exit status says whether any was.
+fn range_sequence(seq: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path, out: &Path) -> Result<()> {
+    let color = seq.join("color");
+    let entries =
+        std::fs::read_dir(&color).with_context(|| format!("{}: cannot list the captures", color.display()))?;
+    let mut frames: Vec<(usize, PathBuf)> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let stem = name.strip_suffix(".png").or_else(|| name.strip_suffix(".jpg"))?;
+            (stem.len() == 6 && stem.bytes().all(|b| b.is_ascii_digit()))
+                .then(|| Some((stem.parse().ok()?, e.path())))?
+        })
+        .collect();
+    frames.sort();
+    if frames.is_empty() {
+        anyhow::bail!("{}: no captures (expected color/000000.png, ...)", color.display());
+    }
+    let depth_dir = out.join("depth");
+    std::fs::create_dir_all(&depth_dir).with_context(|| format!("{}: cannot create", depth_dir.display()))?;
+    // the sequence's camera: the rig camera as an ideal pinhole (camera.json has no distortion)
+    let c = &rig.camera;
+    let camera = PinholeCamera::new(c.width, c.height, c.fx, c.fy, c.cx, c.cy)
+        .map_err(|e| anyhow::anyhow!("{}: the camera: {e}", rig_path.display()))?;
+    let fps = std::fs::read_to_string(seq.join("camera.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("fps").and_then(|f| f.as_f64()))
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .unwrap_or(30.0);
+    let ideal = c.distortion == [0.0; 5] && c.skew == 0.0;
+    // per ideal pixel, the rig camera's pixel that sees along the same ray
+    let source: Option<Vec<Option<usize>>> = (!ideal).then(|| {
+        (0..c.width * c.height)
+            .map(|i| {
+                let (u, v) = ((i % c.width) as f64, (i / c.width) as f64);
+                let ray = glam::DVec3::new((u - c.cx) / c.fx, (v - c.cy) / c.fy, 1.0);
+                let q = c.project(ray);
+                let (x, y) = (q.x.round(), q.y.round());
+                (x >= 0.0 && y >= 0.0 && x < c.width as f64 && y < c.height as f64)
+                    .then(|| y as usize * c.width + x as usize)
+            })
+            .collect()
+    });
+    let t = Instant::now();
+    let (mut written, mut skipped) = (0usize, Vec::new());
+    for (n, path) in &frames {
+        match decode_capture(path, rig, rig_path) {
+            Ok(depth) => {
+                let depth = match &source {
+                    Some(source) => source.iter().map(|s| s.map_or(0, |s| depth[s])).collect(),
+                    None => depth,
+                };
+                mlfm_tracker::sequence::write_depth_png(
+                    &mlfm_tracker::sequence::depth_path(out, *n),
+                    &depth,
+                    c.width,
+                    c.height,
+                )?;
+                written += 1;
+            }
+            Err(e) => {
+                // named on stdout as it goes; the one-line error at the end names the first
+                out!("skipped: {e:#}");
+                skipped.push((*n, format!("{e:#}")));
+            }
+        }
+    }
+    let camera_path = out.join("camera.json");
+    std::fs::write(&camera_path, mlfm_tracker::sequence::camera_json(&camera, fps))
+        .with_context(|| format!("{}: cannot write", camera_path.display()))?;
+    // what the tracker and the evaluation read beside the frames
+    if out != seq {
+        for name in ["keyboard.json", "groundtruth.jsonl", "events.jsonl"] {
+            if seq.join(name).exists() {
+                std::fs::copy(seq.join(name), out.join(name))
+                    .with_context(|| format!("{}: cannot copy", out.join(name).display()))?;
+            }
+        }
+    }
     out!(
-        "{}: {known} of {} pixels with depth in {:.0} ms; wrote {}",
-        capture.display(),
-        depth.len(),
-        t.elapsed().as_secs_f64() * 1e3,
+        "{}: {written} captures decoded in {:.1} s{}; wrote {}",
+        seq.display(),
+        t.elapsed().as_secs_f64(),
+        if ideal { "" } else { " (resampled to the ideal pinhole camera)" },
         out.display()
     );
+    if let Some((_, first)) = skipped.first() {
+        anyhow::bail!(
+            "{} of {} captures could not be decoded (the others are written), the first: {first}",
+            skipped.len(),
+            frames.len()
+        );
+    }
     Ok(())
 }
