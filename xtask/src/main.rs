@@ -271,14 +271,14 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
          sequences are the generator's (`mlfm_tracker::synth`): a perturbed hand with a forearm, sensor \
          noise, a tilted desk; the tracker sees depth, camera.json and keyboard.json only, and \
          estimates the hand's length itself. Targets of issues 7 and 8 in brackets.\n\n\
-         | case | frames | hand mm (est.) | fingertip mean / median / p95 mm [3 / – / 8] | < 15 mm [≥ 98 %] | E3D mm [≤ 1] | keys P / R / F1 [≥ 0.99] | CER [≤ 1 %] | typed | ms/frame [≤ 10] |\n\
+         | case | frames | hand mm (est.) | fingertip mean / median / p95 mm [3 / – / 8] | < 15 mm [≥ 98 %] | E3D mm [≤ 1] | keys P / R / F1 [≥ 0.99] | CER [≤ 1 %] / word-corrected | typed / word-corrected | ms/frame [≤ 10] |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for o in outcomes {
         let e = &o.eval;
         let s15 = e.success.iter().find(|s| s.0 == 15.0).map_or(f64::NAN, |s| s.1);
         md += &format!(
-            "| {} | {} | {:.0} | {:.1} / {:.1} / {:.1} | {:.1} % | {:.2} | {:.2} / {:.2} / {:.2} | {:.0} % | `{}` (truth `{}`) | {:.0} |\n",
+            "| {} | {} | {:.0} | {:.1} / {:.1} / {:.1} | {:.1} % | {:.2} | {:.2} / {:.2} / {:.2} | {:.0} % / {} | `{}` / `{}` (truth `{}`) | {:.0} |\n",
             o.name,
             e.frames,
             o.summary.hand_length_mm,
@@ -291,7 +291,9 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
             e.prf.1,
             e.prf.2,
             100.0 * e.cer,
+            e.corrected.as_ref().map_or("–".to_string(), |c| format!("{:.0} %", 100.0 * c.1)),
             e.texts.0,
+            e.corrected.as_ref().map_or("", |c| c.0.as_str()),
             e.texts.1,
             e.ms_per_frame
         );

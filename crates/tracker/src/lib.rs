@@ -19,6 +19,7 @@ pub mod plot;
 pub mod sequence;
 pub mod synth;
 mod track;
+pub mod words;
 
 pub use keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, finger_for_key};
 pub use track::{FrameFit, FrameStatus, Tracker, TrackerParams};

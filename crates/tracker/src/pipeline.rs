@@ -74,6 +74,8 @@ pub struct TrackSummary {
     pub stage_median_ms: Vec<(&'static str, f64)>,
     /// The typed text.
     pub text: String,
+    /// The typed text with each word corrected (text_corrected.txt, see [`crate::words`]).
+    pub corrected_text: String,
     /// Wall-clock seconds.
     pub seconds: f64,
     /// Whether the keyboard was estimated (no keyboard.json).
@@ -448,6 +450,9 @@ pub fn track_sequence(
         .map(|(name, v)| (*name, v.median()))
         .collect();
     summary.text = typed_text(&presses);
+    // whole-word correction once the text is complete (crate::words): text.txt stays the raw text
+    summary.corrected_text = crate::words::WordModel::english().correct_text(&summary.text);
+    write_whole(&out.join("text_corrected.txt"), &format!("{}\n", summary.corrected_text))?;
     summary.seconds = start.elapsed().as_secs_f64();
     Ok(summary)
 }
@@ -534,6 +539,8 @@ pub struct Evaluation {
     pub cer: f64,
     /// The typed and the true text.
     pub texts: (String, String),
+    /// text_corrected.txt and its character error rate, when the output has one.
+    pub corrected: Option<(String, f64)>,
     /// Median ms per frame (from tracks.jsonl).
     pub ms_per_frame: f64,
     /// Frames whose whole hand (five fingertips and the wrist) projects inside the image; the
@@ -692,6 +699,14 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
     let typed: String = events.iter().map(|e| e.key).collect();
     let truth_text: String = true_events.iter().map(|e| e.key).collect();
     eval.cer = character_error_rate(&typed, &truth_text);
+    let corrected_path = out.join("text_corrected.txt");
+    if corrected_path.exists() {
+        let text = std::fs::read_to_string(&corrected_path)
+            .with_context(|| format!("{}: cannot read", corrected_path.display()))?;
+        let text = text.trim_end_matches('\n').to_string();
+        let cer = character_error_rate(&text, &truth_text);
+        eval.corrected = Some((text, cer));
+    }
     eval.texts = (typed, truth_text);
     let plot = LinePlot {
         x_range: (0.0, 50.0),
@@ -737,6 +752,7 @@ impl Evaluation {
             "key_recall": r(self.prf.1),
             "key_f1": r(self.prf.2),
             "cer": r(self.cer),
+            "cer_corrected": self.corrected.as_ref().map_or(serde_json::Value::Null, |c| r(c.1)),
             "typed": self.texts.0,
             "truth": self.texts.1,
             "ms_per_frame": r(self.ms_per_frame),

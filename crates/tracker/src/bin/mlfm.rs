@@ -406,7 +406,7 @@ fn track(
         summary.hand_length_mm,
         if hand_length.is_some() { "given" } else { "estimated from the first frames" }
     );
-    out!("typed: {:?}", summary.text);
+    out!("typed: {:?} (word-corrected: {:?})", summary.text, summary.corrected_text);
     out!("wrote {}", out.display());
     Ok(())
 }
@@ -460,6 +460,9 @@ fn eval(seq: &Path, dir: &Path) -> Result<()> {
         e.texts.0,
         e.texts.1
     );
+    if let Some((text, cer)) = &e.corrected {
+        out!("CER {:.3}; word-corrected {text:?}, CER {cer:.3}", e.cer);
+    }
     out!("wrote {}", dir.join("success.png").display());
     out!("{}", e.to_json());
     Ok(())

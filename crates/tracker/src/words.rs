@@ -1,0 +1,211 @@
+//! Whole-word correction of the typed text, by a noisy channel: each typed word `t` becomes the word
+//! `w` of a frequency list that maximises `ln P(w) + ln P(t | w)`.
+//!
+//! - `P(w)`: the word's frequency in the list shipped in `data/words_en.txt` (the 20,000 most frequent
+//!   English words of letters a–z, with Zipf frequencies, from wordfreq 3.1.1 by Robyn Speer; CC BY-SA
+//!   4.0, see the file's header).
+//! - `P(t | w)`, a touch model on the layout's key positions, as the cost of the cheapest alignment
+//!   of `t` with `w` (weighted edit distance, in nats): a letter typed as the neighbouring key costs
+//!   `d² / 2σ²` plus a constant, `d` the distance between the two keys' centres in key pitches and σ
+//!   half a pitch (the tracked fingertips' errors are about a pitch at worst, docs/TRACKER.md); a
+//!   letter of `w` not typed at all (a missed press) costs [`MISSED`]; a typed letter that `w` does
+//!   not have (a phantom press) costs [`EXTRA`], less when it repeats the letter before it (a press
+//!   counted twice).
+//!
+//! Words are what lies between spaces. A typed word is kept as typed when it is a word of the list,
+//! has a character that is not a letter, is longer than [`MAX_WORD`], or when even the best
+//! candidate misses it by more than [`MAX_COST`] (a word mangled further, or two words run together,
+//! is better left for the reader than replaced by a guess). Candidates differ in length from the
+//! typed word by at most [`MAX_LENGTH_CHANGE`].
+
+use std::sync::OnceLock;
+
+use crate::keyboard::key_cells;
+
+/// Cost (nats) of a letter of the word that was not typed.
+pub const MISSED: f64 = 2.5;
+/// Cost (nats) of a typed letter the word does not have.
+pub const EXTRA: f64 = 3.0;
+/// Cost (nats) of a typed letter repeating the one before it that the word does not have.
+pub const REPEATED: f64 = 1.5;
+/// Constant part of the cost of a letter typed as another key (nats).
+pub const SUBSTITUTED: f64 = 1.0;
+/// The touch model's spread (key pitches).
+pub const SIGMA_PITCH: f64 = 0.5;
+/// Longest word corrected.
+pub const MAX_WORD: usize = 24;
+/// Largest change of length considered.
+pub const MAX_LENGTH_CHANGE: usize = 2;
+/// A typed word is replaced only by a word it misses by at most this much (nats): about one missed
+/// press, or one or two presses on a neighbouring key.
+pub const MAX_COST: f64 = 4.0;
+
+/// A word list with log-probabilities.
+#[derive(Debug, Clone)]
+pub struct WordModel {
+    /// (letters, ln P), by the list's order
+    words: Vec<(Vec<u8>, f64)>,
+    /// key centres (pitch units) of 'a'..='z'
+    keys: [(f64, f64); 26],
+}
+
+impl WordModel {
+    /// The shipped English list (parsed once).
+    pub fn english() -> &'static WordModel {
+        static MODEL: OnceLock<WordModel> = OnceLock::new();
+        MODEL.get_or_init(|| {
+            WordModel::parse(include_str!("../data/words_en.txt"))
+                .unwrap_or_else(|e| panic!("the shipped word list is malformed: {e}"))
+        })
+    }
+
+    /// Parses `word zipf` lines (`#` comments and blank lines ignored); the error names the line.
+    pub fn parse(text: &str) -> Result<WordModel, String> {
+        let mut words = Vec::new();
+        for (n, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let mut parts = line.split_whitespace();
+            let (Some(word), Some(zipf), None) = (parts.next(), parts.next(), parts.next()) else {
+                return Err(format!("line {}: expected `word zipf`", n + 1));
+            };
+            if word.len() > MAX_WORD || !word.bytes().all(|b| b.is_ascii_lowercase()) {
+                return Err(format!("line {}: {word:?} is not a word of letters a-z", n + 1));
+            }
+            let zipf: f64 = zipf.parse().map_err(|_| format!("line {}: {zipf:?} is not a number", n + 1))?;
+            if !zipf.is_finite() {
+                return Err(format!("line {}: the frequency is not finite", n + 1));
+            }
+            // Zipf = log10 of occurrences per 10⁹ words
+            words.push((word.as_bytes().to_vec(), (zipf - 9.0) * std::f64::consts::LN_10));
+        }
+        if words.is_empty() {
+            return Err("no words".into());
+        }
+        let mut keys = [(0.0, 0.0); 26];
+        for cell in key_cells() {
+            if cell.key.is_ascii_lowercase() {
+                keys[(cell.key as u8 - b'a') as usize] = (cell.u, cell.v);
+            }
+        }
+        Ok(WordModel { words, keys })
+    }
+
+    /// The cost (nats) of typing `typed` for `word`: the cheapest alignment (see the module's
+    /// documentation). Both lower-case letters a–z.
+    pub fn channel_cost(&self, typed: &[u8], word: &[u8]) -> f64 {
+        let m = word.len();
+        let sub = |a: u8, b: u8| {
+            if a == b {
+                return 0.0;
+            }
+            let (p, q) = (self.keys[(a - b'a') as usize], self.keys[(b - b'a') as usize]);
+            let d2 = (p.0 - q.0).powi(2) + (p.1 - q.1).powi(2);
+            SUBSTITUTED + d2 / (2.0 * SIGMA_PITCH * SIGMA_PITCH)
+        };
+        // cost[i][j]: typed[..i] for word[..j], a row at a time
+        let mut row: Vec<f64> = (0..=m).map(|j| j as f64 * MISSED).collect();
+        let mut next = vec![0.0; m + 1];
+        for (i, &t) in typed.iter().enumerate() {
+            let extra = if i > 0 && t == typed[i - 1] { REPEATED } else { EXTRA };
+            next[0] = row[0] + extra;
+            for (j, &w) in word.iter().enumerate() {
+                next[j + 1] = (row[j] + sub(t, w)).min(row[j + 1] + extra).min(next[j] + MISSED);
+            }
+            std::mem::swap(&mut row, &mut next);
+        }
+        row[m]
+    }
+
+    /// The word that best explains `typed` (kept as typed when it is not made of letters a–z).
+    pub fn correct_word(&self, typed: &str) -> String {
+        let lower = typed.to_ascii_lowercase();
+        if lower.is_empty() || lower.len() > MAX_WORD || !lower.bytes().all(|b| b.is_ascii_lowercase()) {
+            return typed.to_string();
+        }
+        let t = lower.as_bytes();
+        // a word of the list is kept as typed
+        if self.words.iter().any(|(w, _)| w.as_slice() == t) {
+            return typed.to_string();
+        }
+        let mut best: Option<(f64, f64, &[u8])> = None; // (score, channel cost, word)
+        for (word, log_p) in &self.words {
+            if word.len().abs_diff(t.len()) > MAX_LENGTH_CHANGE {
+                continue;
+            }
+            // the cost only lowers the score: skip what cannot beat the best
+            if best.is_some_and(|b| *log_p <= b.0) {
+                continue;
+            }
+            let cost = self.channel_cost(t, word);
+            let score = log_p - cost;
+            if best.is_none_or(|b| score > b.0) {
+                best = Some((score, cost, word));
+            }
+        }
+        // only a near miss is corrected: a word the typing mangled further is kept as typed
+        match best {
+            Some((_, cost, w)) if cost <= MAX_COST => String::from_utf8_lossy(w).into_owned(),
+            _ => typed.to_string(),
+        }
+    }
+
+    /// Every word of `text` (split at spaces, the spaces kept) corrected.
+    pub fn correct_text(&self, text: &str) -> String {
+        text.split(' ').map(|w| self.correct_word(w)).collect::<Vec<_>>().join(" ")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    #[test]
+    fn frequent_words_stay_and_near_misses_are_corrected() {
+        let model = WordModel::english();
+        for w in ["the", "hello", "world", "quick", "brown", "fox", "jumps", "over", "lazy", "dog"] {
+            assert_eq!(model.correct_word(w), w);
+        }
+        // a neighbouring key, a missed press, a press counted twice
+        assert_eq!(model.correct_word("hrllo"), "hello");
+        // too far from any word, or two words run together: kept
+        assert_eq!(model.correct_word("vckbow"), "vckbow");
+        assert_eq!(model.correct_word("helloworld"), "helloworld");
+        assert_eq!(model.correct_word("wrld"), "world");
+        assert_eq!(model.correct_word("quicck"), "quick");
+        assert_eq!(model.correct_text("hrllo wprld"), "hello world");
+        // not letters: kept
+        assert_eq!(model.correct_word("x1"), "x1");
+        assert_eq!(model.correct_text(""), "");
+    }
+
+    #[test]
+    fn the_channel_prefers_near_keys() {
+        let model = WordModel::english();
+        // 'r' is next to 'e', 'p' is far from it
+        assert!(model.channel_cost(b"hrllo", b"hello") < model.channel_cost(b"hpllo", b"hello"));
+        assert_eq!(model.channel_cost(b"hello", b"hello"), 0.0);
+        assert_eq!(model.channel_cost(b"", b"abc"), 3.0 * MISSED);
+    }
+
+    #[test]
+    fn malformed_lists_are_errors() {
+        assert!(WordModel::parse("").is_err());
+        assert!(WordModel::parse("hello").is_err_and(|e| e.contains("line 1")));
+        assert!(WordModel::parse("# c\nhello x").is_err_and(|e| e.contains("line 2")));
+        assert!(WordModel::parse("Hello 4").is_err());
+        assert!(WordModel::parse("hello NaN").is_err());
+    }
+
+    proptest! {
+        #[test]
+        fn arbitrary_text_never_panics_and_keeps_its_word_count(text in "[a-z ,.;/0-9]{0,40}") {
+            let corrected = WordModel::english().correct_text(&text);
+            prop_assert_eq!(corrected.split(' ').count(), text.split(' ').count());
+        }
+    }
+}
