@@ -227,7 +227,8 @@ fn demo(out: &Path) -> Result<()> {
     let recall = tp as f64 / synth.events.len().max(1) as f64;
     let f1 = if precision + recall > 0.0 { 2.0 * precision * recall / (precision + recall) } else { 0.0 };
     let cer = character_error_rate(&typed, &truth);
-    out!("typed {typed:?}, truth {truth:?}");
+    let corrected = mlfm_tracker::words::WordModel::english().correct_text(&typed);
+    out!("typed {typed:?} (word-corrected {corrected:?}), truth {truth:?}");
     out!("median ms per frame by stage: {}", per_stage.join(", "));
     out!(
         "{} frames: mean fingertip error {:.1} mm, mean data-to-model distance {:.2} mm, key F1 {f1:.2}, CER {cer:.2}, \
