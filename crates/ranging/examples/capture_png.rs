@@ -3,30 +3,17 @@
 //! by depth, black unknown) and the error map against the truth (blue −3 mm, white 0, red +3 mm,
 //! magenta more than 5 mm off). Prints the issue's figures for the hand and the desk.
 
-use glam::DVec3;
-use mlfm_kinematics::{Dof, Finger, HandPose, HandShape};
-use mlfm_models::{HandModel, Plane, Scene};
+use mlfm_kinematics::HandShape;
+use mlfm_models::{HandModel, Scene};
 use mlfm_ranging::{CaptureParams, DecodeParams, Rig, decode, depth_error, simulate};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let rig_text = r#"{"camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
-            "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
-            "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
-            "pattern": {"orientation": "vertical", "stripe_width_px": 8, "offset_px": 0,
-                        "de_bruijn": {"colors": 6, "window": 4}}}"#;
+    let rig_text = mlfm_ranging::example::RIG_JSON;
     let rig = Rig::parse_json(rig_text)?;
     let model = HandModel::new(&HandShape::default())?;
-    let mut pose = HandPose::default();
-    pose.set_translation(DVec3::new(0.0, 70.0, 470.0));
-    pose.set_rotation_vector(DVec3::new(0.2, 0.0, -std::f64::consts::FRAC_PI_2));
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        pose.0[f.first_dof() + 2] = 0.35;
-        pose.0[f.first_dof() + 3] = 0.5;
-    }
-    pose[Dof::ThumbMcpFlexion] = 0.3;
-    let frames = model.kinematics.forward(&pose);
+    let frames = model.kinematics.forward(&mlfm_ranging::example::hand_pose());
     let skinned = model.skin.skin(&frames);
-    let desk = Plane::through(DVec3::new(0.0, 0.0, 520.0), DVec3::new(0.0, -0.3, -1.0));
+    let desk = mlfm_ranging::example::desk();
     let scene = Scene::default().with_skin(&model.skin, &skinned)?.with_plane(desk);
     let t = std::time::Instant::now();
     let capture = simulate(&rig, &scene, &CaptureParams::default());

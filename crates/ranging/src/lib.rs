@@ -13,11 +13,13 @@
 //!   albedo, colour crosstalk, defocus, shot and read noise, gamma, 8 bits — with the true depth and
 //!   stripe per pixel.
 //!
-//! - [`decode`]: a first decoder from the image and the rig alone — colour classification by the
-//!   brightest channel, runs along rows, stripe identity by window votes, sub-pixel edges,
-//!   triangulation, interpolation between edges (docs/RANGING.md has its figures).
+//! - [`decode`]: depth from the image and the rig alone — colour classification by the brightest
+//!   channel, runs along rows, stripe identity by window votes (short groups by depth, the rest by
+//!   the rows above and below), sub-pixel edges, triangulation, interpolation and extrapolation, row
+//!   streaks removed; [`score`] against a simulated capture's truth (docs/RANGING.md has the figures).
+//! - [`example`]: the reference rig and scene of the docs, the tests and the benchmark.
 //!
-//! To come: horizontal stripes, colour calibration, `mlfm range`.
+//! To come: horizontal stripes, colour calibration.
 //!
 //! ```
 //! use glam::DVec3;
@@ -40,6 +42,7 @@
 mod decode;
 mod device;
 mod error;
+pub mod example;
 mod pattern;
 mod rig;
 mod simulate;

@@ -190,34 +190,19 @@ proptest! {
     }
 }
 
-/// The default-sized rig of the examples (640×480, 8-px stripes, 6 colours, window 4) on a hand over
-/// a desk at 470–520 mm: the issue's figures, measured (docs/RANGING.md). The desk meets the targets
+/// The reference rig and scene ([`mlfm_ranging::example`]: 640×480, 8-px stripes, 6 colours, window
+/// 4, a hand over a desk at 470–520 mm): the issue's figures, measured (docs/RANGING.md). The desk meets the targets
 /// (≥ 95 % decoded, mean within ±0.15 mm, std ≤ 1.1 mm, ≤ 0.5 % gross); the hand does not yet
 /// (outline pixels at grazing angles): its bounds here are today's figures with a margin.
 #[test]
 fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
-    use mlfm_kinematics::{Dof, Finger, HandPose, HandShape};
-    use mlfm_models::{HandModel, Plane, Scene};
-    use mlfm_ranging::{CaptureParams, DecodeParams, decode, score, simulate};
-    let rig = Rig::parse_json(
-        r#"{"camera": {"width": 640, "height": 480, "fx": 575, "fy": 575, "cx": 319.5, "cy": 239.5},
-            "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
-            "projector_from_camera": {"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]},
-            "pattern": {"orientation": "vertical", "stripe_width_px": 8, "offset_px": 0,
-                        "de_bruijn": {"colors": 6, "window": 4}}}"#,
-    )
-    .unwrap();
+    use mlfm_kinematics::HandShape;
+    use mlfm_models::{HandModel, Scene};
+    use mlfm_ranging::{CaptureParams, DecodeParams, decode, example, score, simulate};
+    let rig = Rig::parse_json(example::RIG_JSON).unwrap();
     let model = HandModel::new(&HandShape::default()).unwrap();
-    let mut pose = HandPose::default();
-    pose.set_translation(DVec3::new(0.0, 70.0, 470.0));
-    pose.set_rotation_vector(DVec3::new(0.2, 0.0, -std::f64::consts::FRAC_PI_2));
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        pose.0[f.first_dof() + 2] = 0.35;
-        pose.0[f.first_dof() + 3] = 0.5;
-    }
-    pose[Dof::ThumbMcpFlexion] = 0.3;
-    let skinned = model.skin.skin(&model.kinematics.forward(&pose));
-    let desk = Plane::through(DVec3::new(0.0, 0.0, 520.0), DVec3::new(0.0, -0.3, -1.0));
+    let skinned = model.skin.skin(&model.kinematics.forward(&example::hand_pose()));
+    let desk = example::desk();
     let scene = Scene::default().with_skin(&model.skin, &skinned).unwrap().with_plane(desk);
     let capture = simulate(&rig, &scene, &CaptureParams::default());
     let decoded = decode(&rig, &capture.rgb, &DecodeParams::default()).unwrap();

@@ -132,17 +132,21 @@ impl FeatureEvaluation {
     }
 }
 
-/// The ground truth's joints of finger `f` from its first joint to the tip.
-fn chain(gt: &GroundTruthFrame, f: Finger) -> Option<Vec<DVec3>> {
-    let names: [&str; 3] = match f {
+/// The sequence format's names of finger `f`'s joints from its first (MCP; the thumb's TM) outward.
+fn joint_names(f: Finger) -> [&'static str; 3] {
+    match f {
         Finger::Thumb => ["thumb_tm", "thumb_mcp", "thumb_ip"],
         Finger::Index => ["index_mcp", "index_pip", "index_dip"],
         Finger::Middle => ["middle_mcp", "middle_pip", "middle_dip"],
         Finger::Ring => ["ring_mcp", "ring_pip", "ring_dip"],
         Finger::Little => ["little_mcp", "little_pip", "little_dip"],
-    };
+    }
+}
+
+/// The ground truth's joints of finger `f` from its first joint to the tip.
+fn chain(gt: &GroundTruthFrame, f: Finger) -> Option<Vec<DVec3>> {
     let mut points = Vec::with_capacity(4);
-    for name in names {
+    for name in joint_names(f) {
         points.push(gt.joints.iter().find(|(k, _)| k == name)?.1);
     }
     points.push(gt.fingertips[f.index()]);
@@ -321,14 +325,7 @@ mod tests {
         let mut fingertips = [DVec3::ZERO; 5];
         for f in Finger::ALL {
             let x = -40.0 + 20.0 * f.index() as f64;
-            let names: [&str; 3] = match f {
-                Finger::Thumb => ["thumb_tm", "thumb_mcp", "thumb_ip"],
-                Finger::Index => ["index_mcp", "index_pip", "index_dip"],
-                Finger::Middle => ["middle_mcp", "middle_pip", "middle_dip"],
-                Finger::Ring => ["ring_mcp", "ring_pip", "ring_dip"],
-                Finger::Little => ["little_mcp", "little_pip", "little_dip"],
-            };
-            for (k, name) in names.iter().enumerate() {
+            for (k, name) in joint_names(f).iter().enumerate() {
                 joints.push((name.to_string(), DVec3::new(x, -30.0 * k as f64, 500.0)));
             }
             fingertips[f.index()] = DVec3::new(x, -90.0, 500.0);
