@@ -30,14 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let labelled = decoded.stripe.iter().filter(|s| **s >= 0).count();
     for (name, surface) in [("hand", (|l: u8| l > 0 && l < 32) as fn(u8) -> bool), ("desk", |l: u8| l >= 32)] {
         let s = mlfm_ranging::score(&decoded, &capture.depth, &capture.stripe, &capture.label, surface);
-        println!(
-            "{name}: {} px seen by both devices, {:.1} % decoded; error mean {:+.3} mm, std {:.3} mm (within 5 mm), {:.2} % gross (> 5 mm)",
-            s.seen,
-            100.0 * s.coverage(),
-            s.mean_mm,
-            s.std_mm,
-            100.0 * s.gross_fraction()
-        );
+        println!("{name}: {s}");
     }
     println!(
         "decoded in {ms:.0} ms: {:.1} % of the lit pixels have depth, mean |error| {error:.2} mm; \

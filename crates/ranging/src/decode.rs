@@ -458,6 +458,21 @@ pub struct DecodeScore {
     pub gross: usize,
 }
 
+impl std::fmt::Display for DecodeScore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} px seen by both devices, {:.1} % decoded; error mean {:+.3} mm, std {:.3} mm (within 5 mm), \
+             {:.2} % gross (> 5 mm)",
+            self.seen,
+            100.0 * self.coverage(),
+            self.mean_mm,
+            self.std_mm,
+            100.0 * self.gross_fraction()
+        )
+    }
+}
+
 impl DecodeScore {
     /// Fraction of the seen pixels decoded.
     pub fn coverage(&self) -> f64 {

@@ -160,14 +160,7 @@ fn simulated_capture_is_consistent() {
         ("wall", |l: u8| l >= 32, 0.9, 1.5, 0.005),
     ] {
         let s = mlfm_ranging::score(&decoded, &capture.depth, &capture.stripe, &capture.label, surface);
-        println!(
-            "{name}: {} px seen, {:.1} % decoded, error mean {:+.3} mm, std {:.3} mm, {:.2} % gross",
-            s.seen,
-            100.0 * s.coverage(),
-            s.mean_mm,
-            s.std_mm,
-            100.0 * s.gross_fraction()
-        );
+        println!("{name}: {s}");
         assert!(s.coverage() >= min_coverage, "{name}: {s:?}");
         assert!(s.mean_mm.abs() <= 0.3 && s.std_mm <= max_std, "{name}: {s:?}");
         assert!(s.gross_fraction() <= max_gross, "{name}: {s:?}");
