@@ -890,6 +890,7 @@ impl Synth {
                 "generator": "mlfm-tracker synth (perturbed hand, forearm, sensor noise)",
                 "hand_length_mm": self.shape.hand_length_mm,
                 "hand_breadth_mm": self.shape.hand_breadth_mm,
+                "shape": self.shape,
                 "noise": self.noise,
                 "seed": self.seed,
                 "text": self.events.iter().map(|e| e.key).collect::<String>(),
