@@ -127,14 +127,11 @@ impl FeatureExtractor {
         let seg = self.segmenter.segment(depth, camera)?;
         out.mask_area = seg.area;
         out.plane = seg.plane;
+        // the hand's pixels with a depth, row-major: the component's pixel list, filtered
+        self.hand_pixels.clear();
+        self.hand_pixels.extend(seg.pixels.iter().filter(|&&i| depth[i as usize] != 0));
         self.mask.clear();
         self.mask.extend_from_slice(seg.mask);
-        // the hand's box: the row-major pass for the samples runs inside it
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-        for &i in seg.pixels {
-            let (x, y) = (i as usize % w, i as usize / w);
-            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
-        }
         out.contour.clear();
         out.contour.extend_from_slice(self.tracer.trace(&self.mask, w, h));
         out.k = k_for_area(out.mask_area, &self.params.curvature);
@@ -171,14 +168,6 @@ impl FeatureExtractor {
         }
         label_fingertips(&mut out.fingertips, out.contour.len());
         self.silhouettes(depth, camera, out);
-        self.hand_pixels.clear();
-        if x0 <= x1 {
-            for y in y0..=y1 {
-                let row = y * w;
-                self.hand_pixels
-                    .extend((row + x0..=row + x1).filter(|&i| self.mask[i] != 0 && depth[i] != 0).map(|i| i as u32));
-            }
-        }
         self.samples(depth, camera, out);
         Ok(())
     }

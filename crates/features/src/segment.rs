@@ -532,10 +532,38 @@ impl Segmenter {
         let limit = self.params.wrist_of_palm_radius * radius;
         for y in rect.y0..=rect.y1 {
             let row = &mut self.mask[y * image_width + rect.x0..=y * image_width + rect.x1];
-            for (k, m) in row.iter_mut().enumerate() {
-                if *m != 0 && ((rect.x0 + k) as f64 - cx) * ax + (y as f64 - cy) * ay > limit {
-                    *m = 0;
+            // beyond the line: (x − cx)·ax + (y − cy)·ay > limit, a run at one end of the row (or all
+            // or none of it when the line runs along the row); the test itself decides its ends
+            let beyond = |k: usize| ((rect.x0 + k) as f64 - cx) * ax + (y as f64 - cy) * ay > limit;
+            let n = row.len();
+            if ax.abs() < 1e-12 {
+                if beyond(0) {
+                    row.fill(0);
                 }
+                continue;
+            }
+            // the first k where the test turns, from the line's crossing, nudged to where the test
+            // itself agrees (rounding)
+            let cross = (cx + (limit - (y as f64 - cy) * ay) / ax - rect.x0 as f64).floor();
+            let mut k = cross.clamp(0.0, n as f64) as usize;
+            if ax > 0.0 {
+                // beyond for x past the crossing
+                while k > 0 && beyond(k - 1) {
+                    k -= 1;
+                }
+                while k < n && !beyond(k) {
+                    k += 1;
+                }
+                row[k..].fill(0);
+            } else {
+                // beyond for x before the crossing
+                while k < n && beyond(k) {
+                    k += 1;
+                }
+                while k > 0 && !beyond(k - 1) {
+                    k -= 1;
+                }
+                row[..k].fill(0);
             }
         }
         true
