@@ -101,7 +101,6 @@ pub struct FeatureExtractor {
     tracer: ContourTracer,
     extrema: Vec<Extremum>,
     scratch: Vec<u16>,
-    mask: Vec<u8>,
     hand_pixels: Vec<u32>,
     rng: u64,
 }
@@ -116,7 +115,6 @@ impl FeatureExtractor {
             tracer: ContourTracer::default(),
             extrema: Vec::new(),
             scratch: Vec::new(),
-            mask: Vec::new(),
             hand_pixels: Vec::new(),
         }
     }
@@ -130,10 +128,8 @@ impl FeatureExtractor {
         // the hand's pixels with a depth, row-major: the component's pixel list, filtered
         self.hand_pixels.clear();
         self.hand_pixels.extend(seg.pixels.iter().filter(|&&i| depth[i as usize] != 0));
-        self.mask.clear();
-        self.mask.extend_from_slice(seg.mask);
         out.contour.clear();
-        out.contour.extend_from_slice(self.tracer.trace(&self.mask, w, h));
+        out.contour.extend_from_slice(self.tracer.trace(self.segmenter.mask(), w, h));
         out.k = k_for_area(out.mask_area, &self.params.curvature);
         k_curvature_extrema(&out.contour, out.k, (w, h), &self.params.curvature, &mut self.extrema);
         let k = out.k as f64;
@@ -150,7 +146,7 @@ impl FeatureExtractor {
                     let half = (out.k / 2).max(1);
                     let (a, b) = (out.contour[(e.index + n - half) % n], out.contour[(e.index + half) % n]);
                     let width_px = DVec2::new(a.0 as f64 - b.0 as f64, a.1 as f64 - b.1 as f64).length();
-                    let position = lift(depth, &self.mask, camera, e.pixel, e.inward, inset, radius, &mut self.scratch)
+                    let position = lift(depth, self.segmenter.mask(), camera, e.pixel, e.inward, inset, radius, &mut self.scratch)
                         .map(|p| {
                             let radius_mm = 0.5 * width_px * p.z / camera.fx;
                             p + p.normalize() * radius_mm
@@ -215,7 +211,7 @@ impl FeatureExtractor {
                 let mid = DVec2::new((a.0 + b.0) as f64 * 0.5, (a.1 + b.1) as f64 * 0.5);
                 let inward = (mid - DVec2::new(pixel.0 as f64, pixel.1 as f64)).normalize_or_zero();
                 sil.pixels.push(pixel);
-                if let Some(p) = lift(depth, &self.mask, camera, pixel, inward, inset, radius, &mut self.scratch) {
+                if let Some(p) = lift(depth, self.segmenter.mask(), camera, pixel, inward, inset, radius, &mut self.scratch) {
                     sil.points.push(p);
                 }
                 offset += step;

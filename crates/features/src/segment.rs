@@ -134,8 +134,8 @@ pub struct Segmenter {
     /// camera of `interval_key`
     low: Vec<u16>,
     high: Vec<u16>,
-    /// `Some(hi)` when every interval ends at `hi` (`low` then marks an empty one `u16::MAX`)
-    high_constant: Option<u16>,
+    /// per row, which end of its intervals is the same for all (see [`RowKind`])
+    row_kinds: Vec<RowKind>,
     interval_key: Option<[u64; 9]>,
 }
 
@@ -171,7 +171,7 @@ impl Segmenter {
             valid: Vec::new(),
             low: Vec::new(),
             high: Vec::new(),
-            high_constant: None,
+            row_kinds: Vec::new(),
             interval_key: None,
         }
     }
@@ -240,20 +240,34 @@ impl Segmenter {
                     self.high.push(h);
                 }
             }
-            // when every non-empty interval ends at `hi` (< u16::MAX), an empty one can be written
-            // as starting past it, and the high map is not read
-            let constant = hi < u16::MAX && self.low.iter().zip(&self.high).all(|(l, h)| l > h || *h == hi);
-            self.high_constant = None;
-            if constant {
-                for (l, h) in self.low.iter_mut().zip(&self.high) {
-                    if *l > *h {
-                        *l = u16::MAX;
+            // in a row where every non-empty interval ends at `hi` (< u16::MAX), an empty one can be
+            // written as starting past it and the high map is not read; where every one starts at
+            // `lo` (> 0), an empty one can be written as ending before it and the low map is not
+            // read. Which of the two depends on the plane's orientation; one of them holds for most
+            // rows of a desk in view, often all.
+            self.row_kinds.clear();
+            for (low, high) in self.low.chunks_exact_mut(w).zip(self.high.chunks_exact_mut(w)) {
+                let kind = if hi < u16::MAX && low.iter().zip(&*high).all(|(l, h)| l > h || *h == hi) {
+                    for (l, h) in low.iter_mut().zip(&*high) {
+                        if *l > *h {
+                            *l = u16::MAX;
+                        }
                     }
-                }
-                self.high_constant = Some(hi);
+                    RowKind::EndsAtFar
+                } else if lo > 0 && low.iter().zip(&*high).all(|(l, h)| l > h || *l == lo) {
+                    for (l, h) in low.iter().zip(high.iter_mut()) {
+                        if *l > *h {
+                            *h = 0;
+                        }
+                    }
+                    RowKind::StartsAtNear
+                } else {
+                    RowKind::General
+                };
+                self.row_kinds.push(kind);
             }
         }
-        self.mask.clear();
+        // every pixel is written by the test below
         self.mask.resize(w * h, 0);
         // the box of the thresholded pixels: every later pass runs inside it (the hand is a fraction
         // of the image)
@@ -265,20 +279,29 @@ impl Segmenter {
             .zip(self.high.chunks_exact(w))
             .enumerate()
         {
-            match self.high_constant {
-                // one map to read (a desk seen from above: every interval ends at the far limit)
-                Some(high) => {
+            // the OR of the row's mask, with the test (one pass, vectorised)
+            let mut any = 0u8;
+            match self.row_kinds[v] {
+                RowKind::EndsAtFar => {
                     for u in 0..w {
-                        out[u] = u8::from((row[u] >= low[u]) & (row[u] <= high));
+                        out[u] = u8::from((row[u] >= low[u]) & (row[u] <= hi));
+                        any |= out[u];
                     }
                 }
-                None => {
+                RowKind::StartsAtNear => {
+                    for u in 0..w {
+                        out[u] = u8::from((row[u] >= lo) & (row[u] <= high[u]));
+                        any |= out[u];
+                    }
+                }
+                RowKind::General => {
                     for u in 0..w {
                         out[u] = u8::from((row[u] >= low[u]) & (row[u] <= high[u]));
+                        any |= out[u];
                     }
                 }
             }
-            if out.contains(&1) {
+            if any != 0 {
                 let first = out.iter().position(|m| *m != 0).unwrap_or(0);
                 let last = out.iter().rposition(|m| *m != 0).unwrap_or(0);
                 rect.include(first, v);
@@ -314,6 +337,11 @@ impl Segmenter {
             (area, first, _) = self.keep_largest_component(w, rect);
         }
         Ok(Segmentation { mask: &self.mask, area, pixels: &self.labels[first..first + area], plane: self.plane })
+    }
+
+    /// The mask of the last [`Segmenter::segment`] (1 for hand pixels, 0 elsewhere, row-major).
+    pub fn mask(&self) -> &[u8] {
+        &self.mask
     }
 
     /// Whether the current plane still holds a fair share of this frame's pixels (a moved camera or desk
@@ -684,6 +712,17 @@ struct Run {
     y: u32,
     x0: u32,
     x1: u32,
+}
+
+/// Which end the depth intervals of one row share, so that its test reads one map instead of two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RowKind {
+    /// every non-empty interval ends at the far limit (`low` marks an empty one `u16::MAX`)
+    EndsAtFar,
+    /// every non-empty interval starts at the near limit (`high` marks an empty one 0)
+    StartsAtNear,
+    /// both maps
+    General,
 }
 
 /// The depths `z` (u16, mm) in `lo..=hi` with `z·slope − offset > margin`, as an inclusive interval
