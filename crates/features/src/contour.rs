@@ -19,7 +19,7 @@ impl ContourTracer {
         let inside = |x: i64, y: i64| {
             x >= 0 && y >= 0 && x < width as i64 && y < height as i64 && mask[y as usize * width + x as usize] != 0
         };
-        let Some(first) = mask.iter().take(width * height).position(|m| *m != 0) else {
+        let Some(first) = crate::segment::first_set(&mask[..(width * height).min(mask.len())]) else {
             return &self.points;
         };
         let start = ((first % width) as i64, (first / width) as i64);

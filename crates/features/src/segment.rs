@@ -302,8 +302,8 @@ impl Segmenter {
                 }
             }
             if any != 0 {
-                let first = out.iter().position(|m| *m != 0).unwrap_or(0);
-                let last = out.iter().rposition(|m| *m != 0).unwrap_or(0);
+                let first = first_set(out).unwrap_or(0);
+                let last = last_set(out).unwrap_or(0);
                 rect.include(first, v);
                 rect.include(last, v);
             }
@@ -323,7 +323,7 @@ impl Segmenter {
             // the fill reaches at most its square's half-size beyond the mask
             rect = Rect::EMPTY;
             for (v, row) in self.mask.chunks_exact(w).enumerate() {
-                if let (Some(first), Some(last)) = (row.iter().position(|m| *m != 0), row.iter().rposition(|m| *m != 0))
+                if let (Some(first), Some(last)) = (first_set(row), last_set(row))
                 {
                     rect.include(first, v);
                     rect.include(last, v);
@@ -714,6 +714,35 @@ struct Run {
     x1: u32,
 }
 
+/// The index of the first non-zero byte, sixteen at a time (a byte loop with an early exit does not
+/// vectorise).
+pub(crate) fn first_set(bytes: &[u8]) -> Option<usize> {
+    let mut chunks = bytes.chunks_exact(16);
+    let mut at = 0;
+    for chunk in chunks.by_ref() {
+        let v = u128::from_le_bytes(chunk.try_into().unwrap_or([0; 16]));
+        if v != 0 {
+            return Some(at + v.trailing_zeros() as usize / 8);
+        }
+        at += 16;
+    }
+    chunks.remainder().iter().position(|m| *m != 0).map(|k| at + k)
+}
+
+/// The index of the last non-zero byte, sixteen at a time.
+pub(crate) fn last_set(bytes: &[u8]) -> Option<usize> {
+    let mut chunks = bytes.rchunks_exact(16);
+    let mut end = bytes.len();
+    for chunk in chunks.by_ref() {
+        let v = u128::from_le_bytes(chunk.try_into().unwrap_or([0; 16]));
+        if v != 0 {
+            return Some(end - 1 - v.leading_zeros() as usize / 8);
+        }
+        end -= 16;
+    }
+    chunks.remainder().iter().rposition(|m| *m != 0)
+}
+
 /// Which end the depth intervals of one row share, so that its test reads one map instead of two.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum RowKind {
@@ -932,8 +961,8 @@ fn majority_3x3_box(mask: &mut [u8], scratch: &mut Vec<u8>, image_width: usize, 
             *m = u8::from(sums[x] + sums[x + 1] + sums[x + 2] >= 5);
         }
         if row.iter().fold(0, |a, m| a | m) != 0 {
-            let first = row.iter().position(|m| *m != 0).unwrap_or(0);
-            let last = row.iter().rposition(|m| *m != 0).unwrap_or(0);
+            let first = first_set(row).unwrap_or(0);
+            let last = last_set(row).unwrap_or(0);
             out.include(x0 + first, y0 + y);
             out.include(x0 + last, y0 + y);
         }
@@ -946,6 +975,14 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    proptest! {
+        #[test]
+        fn first_and_last_set_bytes_as_a_plain_search(bytes in proptest::collection::vec(prop_oneof![3 => Just(0u8), 1 => any::<u8>()], 0..100)) {
+            prop_assert_eq!(first_set(&bytes), bytes.iter().position(|m| *m != 0));
+            prop_assert_eq!(last_set(&bytes), bytes.iter().rposition(|m| *m != 0));
+        }
+    }
 
     /// The passing depths by testing every u16.
     fn brute_force(slope: f64, offset: f64, margin: f64, lo: u16, hi: u16) -> (u16, u16) {
