@@ -616,9 +616,9 @@ impl Segmenter {
             let row = &self.mask[y * w..(y + 1) * w];
             let mut x = rect.x0;
             while x <= rect.x1 {
-                let Some(k) = row[x..=rect.x1].iter().position(|&m| m != 0) else { break };
+                let Some(k) = first_set(&row[x..=rect.x1]) else { break };
                 let start = x + k;
-                let len = row[start..=rect.x1].iter().position(|&m| m == 0).unwrap_or(rect.x1 + 1 - start);
+                let len = first_clear(&row[start..=rect.x1]).unwrap_or(rect.x1 + 1 - start);
                 self.runs.push(Run { y: y as u32, x0: start as u32, x1: (start + len - 1) as u32 });
                 x = start + len + 1;
             }
@@ -727,6 +727,25 @@ pub(crate) fn first_set(bytes: &[u8]) -> Option<usize> {
         at += 16;
     }
     chunks.remainder().iter().position(|m| *m != 0).map(|k| at + k)
+}
+
+/// The index of the first zero byte, sixteen at a time: a zero byte is where subtracting one from
+/// every byte borrows from a byte whose top bit was clear (the lowest such flag is exact; borrows
+/// only add flags above it).
+pub(crate) fn first_clear(bytes: &[u8]) -> Option<usize> {
+    const ONES: u128 = u128::from_le_bytes([1; 16]);
+    const HIGHS: u128 = u128::from_le_bytes([0x80; 16]);
+    let mut chunks = bytes.chunks_exact(16);
+    let mut at = 0;
+    for chunk in chunks.by_ref() {
+        let v = u128::from_le_bytes(chunk.try_into().unwrap_or([0; 16]));
+        let zero = v.wrapping_sub(ONES) & !v & HIGHS;
+        if zero != 0 {
+            return Some(at + zero.trailing_zeros() as usize / 8);
+        }
+        at += 16;
+    }
+    chunks.remainder().iter().position(|m| *m == 0).map(|k| at + k)
 }
 
 /// The index of the last non-zero byte, sixteen at a time.
@@ -978,9 +997,12 @@ mod tests {
 
     proptest! {
         #[test]
-        fn first_and_last_set_bytes_as_a_plain_search(bytes in proptest::collection::vec(prop_oneof![3 => Just(0u8), 1 => any::<u8>()], 0..100)) {
+        fn first_and_last_set_bytes_as_a_plain_search(
+            bytes in proptest::collection::vec(prop_oneof![3 => Just(0u8), 1 => Just(1u8), 1 => any::<u8>()], 0..100),
+        ) {
             prop_assert_eq!(first_set(&bytes), bytes.iter().position(|m| *m != 0));
             prop_assert_eq!(last_set(&bytes), bytes.iter().rposition(|m| *m != 0));
+            prop_assert_eq!(first_clear(&bytes), bytes.iter().position(|m| *m == 0));
         }
     }
 
