@@ -21,6 +21,10 @@ pub struct CurvatureParams {
     pub max_valley_angle: f64,
     /// Points this close to the image border (pixels) are not candidates.
     pub border_px: u32,
+    /// A second, coarser scale: peaks of the k-curvature at this many times k join those at k where
+    /// neither a peak nor a valley at k lies within k along the contour (a protrusion too broad to be
+    /// sharper than `max_peak_angle` at k: a thumb turned toward the camera). 0 turns it off.
+    pub coarse_k_factor: f64,
 }
 
 impl Default for CurvatureParams {
@@ -31,6 +35,7 @@ impl Default for CurvatureParams {
             max_peak_angle: 60f64.to_radians(),
             max_valley_angle: 90f64.to_radians(),
             border_px: 3,
+            coarse_k_factor: 1.6,
         }
     }
 }
@@ -88,37 +93,35 @@ pub fn k_curvature_extrema(
     let near_border = |(x, y): (u32, u32)| {
         x < params.border_px || y < params.border_px || x + params.border_px >= w || y + params.border_px >= h
     };
-    // angle and convexity at every point
+    // cosine of the angle and convexity at every point (the angle itself, an acos, only for the
+    // extrema: the cosine orders the same way, larger = sharper)
     let sample = |i: usize| {
         let c = p(i);
         let a = p(i + n - k) - c;
         let b = p(i + k) - c;
-        let cos = a.dot(b) / (a.length() * b.length()).max(1e-12);
-        let angle = cos.clamp(-1.0, 1.0).acos();
+        let cos = (a.dot(b) / (a.length() * b.length()).max(1e-12)).clamp(-1.0, 1.0);
         // turning from P_{i−k} through P_i to P_{i+k}: same sense as the contour = convex
         let turn = (c - p(i + n - k)).perp_dot(p(i + k) - c);
-        let convex = turn * orientation > 0.0;
-        (angle, convex, (a.normalize_or_zero() + b.normalize_or_zero()).normalize_or_zero())
+        (cos, turn * orientation > 0.0)
     };
-    let angles: Vec<(f64, bool, DVec2)> = (0..n).map(sample).collect();
+    let cosines: Vec<(f64, bool)> = (0..n).map(sample).collect();
+    let (peak_cos, valley_cos) = (params.max_peak_angle.cos(), params.max_valley_angle.cos());
     for i in 0..n {
-        let (angle, convex, inward) = angles[i];
-        let (kind, limit) = if convex {
-            (ExtremumKind::Peak, params.max_peak_angle)
-        } else {
-            (ExtremumKind::Valley, params.max_valley_angle)
-        };
-        if angle > limit || near_border(contour[i]) {
+        let (cos, convex) = cosines[i];
+        let (kind, limit) = if convex { (ExtremumKind::Peak, peak_cos) } else { (ExtremumKind::Valley, valley_cos) };
+        if cos < limit || near_border(contour[i]) {
             continue;
         }
         // non-maximum suppression: the sharpest of its kind within ±k (ties to the first)
         let sharpest = (1..=k).all(|d| {
-            let (before, after) = (angles[(i + n - d) % n], angles[(i + d) % n]);
-            let worse =
-                |o: (f64, bool, DVec2), strict: bool| o.1 != convex || if strict { o.0 > angle } else { o.0 >= angle };
+            let (before, after) = (cosines[(i + n - d) % n], cosines[(i + d) % n]);
+            let worse = |o: (f64, bool), strict: bool| o.1 != convex || if strict { o.0 < cos } else { o.0 <= cos };
             worse(before, true) && worse(after, false)
         });
         if sharpest {
+            let a = (p(i + n - k) - p(i)).normalize_or_zero();
+            let b = (p(i + k) - p(i)).normalize_or_zero();
+            let (angle, inward) = (cos.acos(), (a + b).normalize_or_zero());
             out.push(Extremum { index: i, pixel: contour[i], angle, kind, inward });
         }
     }

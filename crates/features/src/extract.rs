@@ -100,6 +100,7 @@ pub struct FeatureExtractor {
     segmenter: Segmenter,
     tracer: ContourTracer,
     extrema: Vec<Extremum>,
+    coarse: Vec<Extremum>,
     scratch: Vec<u16>,
     hand_pixels: Vec<u32>,
     rng: u64,
@@ -114,6 +115,7 @@ impl FeatureExtractor {
             params,
             tracer: ContourTracer::default(),
             extrema: Vec::new(),
+            coarse: Vec::new(),
             scratch: Vec::new(),
             hand_pixels: Vec::new(),
         }
@@ -132,6 +134,25 @@ impl FeatureExtractor {
         out.contour.extend_from_slice(self.tracer.trace(self.segmenter.mask(), w, h));
         out.k = k_for_area(out.mask_area, &self.params.curvature);
         k_curvature_extrema(&out.contour, out.k, (w, h), &self.params.curvature, &mut self.extrema);
+        let factor = self.params.curvature.coarse_k_factor;
+        if factor > 0.0 {
+            // the coarser scale's peaks where the fine one has nothing within k (see CurvatureParams)
+            let coarse_k = (out.k as f64 * factor).round() as usize;
+            k_curvature_extrema(&out.contour, coarse_k, (w, h), &self.params.curvature, &mut self.coarse);
+            let n = out.contour.len();
+            let fine = self.extrema.len();
+            for c in 0..self.coarse.len() {
+                let e = self.coarse[c];
+                let taken = self.extrema[..fine].iter().any(|f| {
+                    let d = f.index.abs_diff(e.index);
+                    d.min(n - d) <= out.k
+                });
+                if e.kind == ExtremumKind::Peak && !taken {
+                    self.extrema.push(e);
+                }
+            }
+            self.extrema.sort_by_key(|e| e.index);
+        }
         let k = out.k as f64;
         let inset = self.params.inset_of_k * k;
         let radius = (0.15 * k).round().max(1.0) as i64;
