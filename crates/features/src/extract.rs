@@ -167,11 +167,12 @@ impl FeatureExtractor {
                     let half = (out.k / 2).max(1);
                     let (a, b) = (out.contour[(e.index + n - half) % n], out.contour[(e.index + half) % n]);
                     let width_px = DVec2::new(a.0 as f64 - b.0 as f64, a.1 as f64 - b.1 as f64).length();
-                    let position = lift(depth, self.segmenter.mask(), camera, e.pixel, e.inward, inset, radius, &mut self.scratch)
-                        .map(|p| {
-                            let radius_mm = 0.5 * width_px * p.z / camera.fx;
-                            p + p.normalize() * radius_mm
-                        });
+                    let position =
+                        lift(depth, self.segmenter.mask(), camera, e.pixel, e.inward, inset, radius, &mut self.scratch)
+                            .map(|p| {
+                                let radius_mm = 0.5 * width_px * p.z / camera.fx;
+                                p + p.normalize() * radius_mm
+                            });
                     out.fingertips.push(Fingertip {
                         pixel: e.pixel,
                         position,
@@ -232,7 +233,9 @@ impl FeatureExtractor {
                 let mid = DVec2::new((a.0 + b.0) as f64 * 0.5, (a.1 + b.1) as f64 * 0.5);
                 let inward = (mid - DVec2::new(pixel.0 as f64, pixel.1 as f64)).normalize_or_zero();
                 sil.pixels.push(pixel);
-                if let Some(p) = lift(depth, self.segmenter.mask(), camera, pixel, inward, inset, radius, &mut self.scratch) {
+                if let Some(p) =
+                    lift(depth, self.segmenter.mask(), camera, pixel, inward, inset, radius, &mut self.scratch)
+                {
                     sil.points.push(p);
                 }
                 offset += step;

@@ -323,8 +323,7 @@ impl Segmenter {
             // the fill reaches at most its square's half-size beyond the mask
             rect = Rect::EMPTY;
             for (v, row) in self.mask.chunks_exact(w).enumerate() {
-                if let (Some(first), Some(last)) = (first_set(row), last_set(row))
-                {
+                if let (Some(first), Some(last)) = (first_set(row), last_set(row)) {
                     rect.include(first, v);
                     rect.include(last, v);
                 }

@@ -180,7 +180,8 @@ impl Grid {
                 let above = if c + 1 < dim { (1.0 - f) * (1.0 - f) * cell2 } else { f64::INFINITY };
                 [below, 0.0, above]
             };
-            let (sx, sy, sz) = (slabs(f.x, c.x, self.dims.x), slabs(f.y, c.y, self.dims.y), slabs(f.z, c.z, self.dims.z));
+            let (sx, sy, sz) =
+                (slabs(f.x, c.x, self.dims.x), slabs(f.y, c.y, self.dims.y), slabs(f.z, c.z, self.dims.z));
             let (step_y, step_z) = (self.dims.x as isize, (self.dims.x * self.dims.y) as isize);
             for (dz, gz) in sz.into_iter().enumerate() {
                 for (dy, gy) in sy.into_iter().enumerate() {
@@ -192,7 +193,8 @@ impl Grid {
                         if gyz + gx > best || gx == f64::INFINITY || (dx, dy, dz) == (1, 1, 1) {
                             continue;
                         }
-                        let k = own as isize + (dz as isize - 1) * step_z + (dy as isize - 1) * step_y + dx as isize - 1;
+                        let k =
+                            own as isize + (dz as isize - 1) * step_z + (dy as isize - 1) * step_y + dx as isize - 1;
                         let k = k as usize;
                         best = scan.scan(self.starts[k] as usize..self.starts[k + 1] as usize, best);
                     }
@@ -372,9 +374,7 @@ impl Entries {
             extent = extent.max((t.c - origin).abs().max_element());
             let (d00, d01, d11) = (ab.dot(ab), ab.dot(ac), ac.dot(ac));
             let den = d00 * d11 - d01 * d01;
-            let fields = [
-                a.x, a.y, a.z, ab.x, ab.y, ab.z, ac.x, ac.y, ac.z, t.normal.x, t.normal.y, t.normal.z,
-            ];
+            let fields = [a.x, a.y, a.z, ab.x, ab.y, ab.z, ac.x, ac.y, ac.z, t.normal.x, t.normal.y, t.normal.z];
             for (f, v) in fields.into_iter().enumerate() {
                 block[f][l] = v as f32;
             }
@@ -526,8 +526,7 @@ impl SkinQuery {
         let cell = (extent.x * extent.y + extent.y * extent.z + extent.z * extent.x).sqrt()
             / (vertices.len() as f64).sqrt()
             * 1.5;
-        let vertex_grid =
-            Grid::build(lo, hi, cell, 1, vertices.len(), |i| (vertices[i], vertices[i]), |_, _| true);
+        let vertex_grid = Grid::build(lo, hi, cell, 1, vertices.len(), |i| (vertices[i], vertices[i]), |_, _| true);
         Ok(SkinQuery { vertices, vertex_grid, triangles: Vec::new(), triangle_grid: None, entries: Entries::default() })
     }
 
@@ -698,7 +697,11 @@ mod tests {
         let points: Vec<DVec3> = (0..400)
             .map(|k| {
                 let f = k as f64;
-                DVec3::new((f * 0.618_034).fract() * 30.0 - 5.0, (f * 0.754_878).fract() * 16.0 - 3.0, 495.0 + (f * 0.5698).fract() * 14.0)
+                DVec3::new(
+                    (f * 0.618_034).fract() * 30.0 - 5.0,
+                    (f * 0.754_878).fract() * 16.0 - 3.0,
+                    495.0 + (f * 0.5698).fract() * 14.0,
+                )
             })
             .collect();
         check_against_brute_force(&query, &points);
