@@ -549,9 +549,16 @@ impl SkinQuery {
     /// so its distance may exceed the least distance to the skin by `2·6·10⁻⁶·(|p − o|∞ + e + 1)` mm
     /// at most (`o` the corner of the skin's box, `e` its extent): about 3 µm for points near a hand.
     pub fn nearest_surface_point(&self, p: DVec3) -> Option<SurfaceHit> {
-        let mut out = Vec::with_capacity(1);
-        self.nearest_surface_points(&[p], &mut out);
-        out.pop()
+        struct One<'a>(&'a SkinQuery, DVec3);
+        impl pulp::WithSimd for One<'_> {
+            type Output = Option<SurfaceHit>;
+
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) -> Option<SurfaceHit> {
+                self.0.screened_nearest_surface_point(self.1)
+            }
+        }
+        pulp::Arch::new().dispatch(One(self, p))
     }
 
     #[inline(always)]
