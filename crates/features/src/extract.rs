@@ -141,8 +141,7 @@ impl FeatureExtractor {
             k_curvature_extrema(&out.contour, coarse_k, (w, h), &self.params.curvature, &mut self.coarse);
             let n = out.contour.len();
             let fine = self.extrema.len();
-            for c in 0..self.coarse.len() {
-                let e = self.coarse[c];
+            for &e in &self.coarse {
                 let taken = self.extrema[..fine].iter().any(|f| {
                     let d = f.index.abs_diff(e.index);
                     d.min(n - d) <= out.k

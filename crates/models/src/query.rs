@@ -147,9 +147,8 @@ impl Grid {
     /// Visits the cells that may hold something nearer to `p` than the running best squared distance:
     /// `scan(entries, best)` scans one cell's entries (a range of `items`) and returns the new best
     /// (squared, mm²).
-    /// Nothing beyond `bound` (squared, mm²; infinite for no bound) is sought.
     #[inline(always)]
-    fn search(&self, p: DVec3, bound: f64, scan: &mut impl CellScan) {
+    fn search(&self, p: DVec3, scan: &mut impl CellScan) {
         let g = (p - self.origin) / self.cell;
         let c = g.floor().as_ivec3();
         // fractional position inside its cell: the nearest cell wall is at least this far
@@ -166,7 +165,7 @@ impl Grid {
             let d = (k as f64 - g).max(g - (k + 1) as f64).max(0.0);
             d * d
         };
-        let mut best = bound;
+        let mut best = f64::INFINITY;
         let mut first = first;
         if first == 0 {
             // inside the grid: the own cell and its 26 neighbours without the general walk, the
@@ -571,7 +570,7 @@ impl SkinQuery {
         // what f32 rounding may move a distance by (mm), with a margin of about a hundred
         let slack = ((g.abs().max_element() as f64 + self.entries.extent + 1.0) * 6e-6) as f32;
         let mut scan = TriangleScan { entries: &self.entries, g, slack, nearest: f32::INFINITY, entry: usize::MAX };
-        grid.search(p, f64::INFINITY, &mut scan);
+        grid.search(p, &mut scan);
         // confirm in f64: a screened distance off by more than rounding (a triangle too thin for f32)
         // sends the query to the exact search
         let t = &self.triangles[*grid.items.get(scan.entry)? as usize];
@@ -587,7 +586,7 @@ impl SkinQuery {
     fn nearest_surface_point_exact(&self, p: DVec3) -> Option<SurfaceHit> {
         let grid = self.triangle_grid.as_ref()?;
         let mut hit = None;
-        grid.search(p, f64::INFINITY, &mut |entries: std::ops::Range<usize>, mut best: f64| {
+        grid.search(p, &mut |entries: std::ops::Range<usize>, mut best: f64| {
             for &i in &grid.items[entries] {
                 let Some(t) = self.triangles.get(i as usize) else { continue };
                 let q = closest_on_triangle(p, t.a, t.b, t.c);
@@ -612,7 +611,7 @@ impl SkinQuery {
     pub fn nearest_vertex(&self, p: DVec3) -> u32 {
         let mut nearest = 0u32;
         let items = &self.vertex_grid.items;
-        self.vertex_grid.search(p, f64::INFINITY, &mut |entries: std::ops::Range<usize>, mut best: f64| {
+        self.vertex_grid.search(p, &mut |entries: std::ops::Range<usize>, mut best: f64| {
             for &i in &items[entries] {
                 let d = self.vertices[i as usize].distance_squared(p);
                 if d < best {
