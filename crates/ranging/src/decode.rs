@@ -1,7 +1,10 @@
-//! Decoding a colour-stripe capture from the image and the rig alone (vertical stripes: along image
-//! rows, which a horizontal baseline makes the epipolar direction to first order).
+//! Decoding a colour-stripe capture from the image and the rig alone. Vertical stripes are read along
+//! image rows (a horizontal baseline makes them the epipolar direction to first order), horizontal
+//! stripes along image columns (a vertical baseline): the steps below say "row" for a line of either.
 //!
-//! 1. **Colour classification robust to albedo and crosstalk**: undo the camera gamma, divide each
+//! 1. **Colour classification robust to albedo and crosstalk**: undo the camera gamma and, for a rig
+//!    with a calibrated crosstalk ([`crate::calibrate_crosstalk`]), the mixing of the projector's
+//!    primaries in the camera's channels (its inverse, negative parts clipped); divide each
 //!    pixel by its brightest channel (the surface's albedo and the light's falloff scale all channels
 //!    alike), and threshold each channel at half: one of the seven binary colours. Pixels whose
 //!    brightest channel is under `min_signal` (shadow, black outside the slide), or whose colour the
@@ -36,7 +39,7 @@ pub struct DecodeParams {
     pub min_signal: f64,
     /// Shortest colour run kept (px).
     pub min_run_px: usize,
-    /// Window length of the pattern.
+    /// Window length read (longer where the pattern repeats windows of this length).
     pub window: usize,
     /// Depth range searched (mm).
     pub z_range: (f64, f64),
@@ -117,16 +120,74 @@ impl Votes {
     }
 }
 
-/// Decodes an 8-bit RGB capture (`rgb`, the rig camera's size) to z-depth.
+/// The lines a capture is decoded along: image rows for vertical stripes, image columns for
+/// horizontal ones (the decoder then works on the transposed image).
+#[derive(Debug, Clone, Copy)]
+struct Lines {
+    /// Pixels per line.
+    len: usize,
+    /// Lines.
+    count: usize,
+    /// Lines are image columns.
+    transposed: bool,
+}
+
+impl Lines {
+    /// The image pixel at position `along` of line `line`.
+    fn pixel(&self, along: f64, line: usize) -> DVec2 {
+        if self.transposed { DVec2::new(line as f64, along) } else { DVec2::new(along, line as f64) }
+    }
+}
+
+/// `src` (`w` wide, `h` tall, row-major) transposed: `h` wide, `w` tall.
+fn transpose<T: Copy + Default>(src: &[T], w: usize, h: usize) -> Vec<T> {
+    let mut out = vec![T::default(); w * h];
+    // in tiles, so that both sides stay in cache
+    const TILE: usize = 32;
+    for y0 in (0..h).step_by(TILE) {
+        for x0 in (0..w).step_by(TILE) {
+            for y in y0..(y0 + TILE).min(h) {
+                for x in x0..(x0 + TILE).min(w) {
+                    out[x * h + y] = src[y * w + x];
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Decodes an 8-bit RGB capture (`rgb`, the rig camera's size) to z-depth. Vertical stripes are read
+/// along image rows, horizontal ones along columns (a vertical baseline); the rig's colour crosstalk
+/// ([`Rig::color_crosstalk`], from [`calibrate_crosstalk`]), when it has one, is undone first.
 pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decoded, String> {
     let (w, h) = (rig.camera.width, rig.camera.height);
     if rgb.len() != w * h {
         return Err(format!("the image has {} pixels, the rig's camera {}×{}", rgb.len(), w, h));
     }
-    if rig.pattern.orientation != Orientation::Vertical {
-        return Err("only vertical stripes are decoded so far".into());
+    match rig.pattern.orientation {
+        Orientation::Vertical => Ok(decode_lines(rig, rgb, Lines { len: w, count: h, transposed: false }, params)),
+        Orientation::Horizontal => {
+            let lines = Lines { len: h, count: w, transposed: true };
+            let decoded = decode_lines(rig, &transpose(rgb, w, h), lines, params);
+            Ok(Decoded {
+                depth: transpose(&decoded.depth, h, w),
+                confidence: transpose(&decoded.confidence, h, w),
+                stripe: transpose(&decoded.stripe, h, w),
+            })
+        }
     }
-    let n = params.window.max(2);
+}
+
+/// [`decode`] along `lines` of `rgb` (one line after the other, `lines.len` pixels each); the output
+/// in the same layout.
+fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams) -> Decoded {
+    let (w, h) = (lines.len, lines.count);
+    // the window read: the one asked for, or longer where the pattern repeats windows of that length
+    // (a user's colour list validated with a longer window)
+    let mut n = params.window.max(2);
+    while n < rig.pattern.colors.len() && rig.pattern.validate(n).is_err() {
+        n += 1;
+    }
     let codes: Vec<u8> = rig.pattern.colors.iter().map(|c| code_of(*c)).collect();
     let used: u16 = codes.iter().map(|c| 1u16 << c).fold(0, |a, b| a | b);
     // windows of n colours (3 bits each) → their first stripe
@@ -137,7 +198,15 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
     }
     // gamma undone by table: 256 values
     let table: Vec<f64> = (0..=255u8).map(|v| (v as f64 / 255.0).powf(params.gamma)).collect();
-    let linear = |p: [u8; 3]| [table[p[0] as usize], table[p[1] as usize], table[p[2] as usize]];
+    // the projector's colour from the camera's: the crosstalk undone (negative parts are noise)
+    let unmix = rig.color_crosstalk.map(|m| m.inverse());
+    let linear = |p: [u8; 3]| {
+        let c = [table[p[0] as usize], table[p[1] as usize], table[p[2] as usize]];
+        match unmix {
+            None => c,
+            Some(u) => (u * glam::DVec3::from_array(c)).max(glam::DVec3::ZERO).to_array(),
+        }
+    };
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
     let mut rows: Vec<Vec<Run>> = Vec::with_capacity(h);
     let mut colors: Vec<Option<u8>> = Vec::with_capacity(w);
@@ -180,9 +249,7 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
         for (r, v) in runs.iter_mut().zip(&votes) {
             r.index = v.best();
         }
-        if std::env::var_os("NOGROUPS").is_none() {
-            identify_short_groups(rig, &codes, &mut runs, y, centre, params);
-        }
+        identify_short_groups(rig, lines, &codes, &mut runs, y, centre, params);
         rows.push(runs);
     }
     // stripes run along columns: a run still unknown takes the index of the run of its colour that
@@ -250,7 +317,7 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             let xe = peak as f64 + shift;
             let coordinate = rig.pattern.edge(b);
-            if let Some(p) = rig.triangulate(DVec2::new(xe, y as f64), coordinate, params.z_range.0, params.z_range.1) {
+            if let Some(p) = rig.triangulate(lines.pixel(xe, y), coordinate, params.z_range.0, params.z_range.1) {
                 edges.push((xe, p.z));
                 let xi = xe.round().clamp(0.0, (w - 1) as f64) as usize;
                 out.depth[y * w + xi] = p.z as f32;
@@ -315,7 +382,7 @@ pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decod
         }
     }
     remove_row_streaks(&mut out, w, h, params.max_step_mm);
-    Ok(out)
+    out
 }
 
 /// A wrong stripe identity (a window read across an occlusion, a propagation from another surface)
@@ -361,6 +428,7 @@ fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
 /// is taken when it is the only one.
 fn identify_short_groups(
     rig: &Rig,
+    lines: Lines,
     codes: &[u8],
     runs: &mut [Run],
     y: usize,
@@ -371,7 +439,7 @@ fn identify_short_groups(
     let depth_of = |r: &Run| {
         let i = r.index?;
         let x = 0.5 * (r.start + r.end - 1) as f64;
-        rig.triangulate(DVec2::new(x, y as f64), centre(i), params.z_range.0, params.z_range.1).map(|p| p.z)
+        rig.triangulate(lines.pixel(x, y), centre(i), params.z_range.0, params.z_range.1).map(|p| p.z)
     };
     let known: Vec<(f64, f64)> =
         runs.iter().filter_map(|r| depth_of(r).map(|z| (0.5 * (r.start + r.end) as f64, z))).collect();
@@ -397,7 +465,7 @@ fn identify_short_groups(
                 .min_by(|a, b| (a.0 - x_mid).abs().total_cmp(&(b.0 - x_mid).abs()))
                 .map(|k| k.1)
                 .unwrap_or(0.0);
-            let boundary = DVec2::new(runs[k].end as f64 - 0.5, y as f64);
+            let boundary = lines.pixel(runs[k].end as f64 - 0.5, y);
             let mut found: Option<usize> = None;
             let mut count = 0;
             for i in 0..codes.len().saturating_sub(m - 1) {

@@ -13,13 +13,15 @@
 //!   albedo, colour crosstalk, defocus, shot and read noise, gamma, 8 bits — with the true depth and
 //!   stripe per pixel.
 //!
-//! - [`decode`]: depth from the image and the rig alone — colour classification by the brightest
-//!   channel, runs along rows, stripe identity by window votes (short groups by depth, the rest by
-//!   the rows above and below), sub-pixel edges, triangulation, interpolation and extrapolation, row
-//!   streaks removed; [`score`] against a simulated capture's truth (docs/RANGING.md has the figures).
+//! - [`decode`]: depth from the image and the rig alone — the rig's colour crosstalk undone when
+//!   calibrated, colour classification by the brightest channel, runs along image rows (vertical
+//!   stripes) or columns (horizontal stripes), stripe identity by window votes (short groups by
+//!   depth, the rest by the neighbouring lines), sub-pixel edges, triangulation, interpolation and
+//!   extrapolation, streaks removed; [`score`] against a simulated capture's truth (docs/RANGING.md
+//!   has the figures).
+//! - [`calibrate_crosstalk`]: the projector-to-camera colour crosstalk from one capture of the
+//!   pattern on a plain surface, kept in the rig ([`Rig::color_crosstalk`], [`Rig::to_json`]).
 //! - [`example`]: the reference rig and scene of the docs, the tests and the benchmark.
-//!
-//! To come: horizontal stripes, colour calibration.
 //!
 //! ```
 //! use glam::DVec3;
@@ -39,6 +41,7 @@
 //! # Ok::<(), String>(())
 //! ```
 
+mod calibrate;
 mod decode;
 mod device;
 mod error;
@@ -47,6 +50,7 @@ mod pattern;
 mod rig;
 mod simulate;
 
+pub use calibrate::{CrosstalkFit, calibrate_crosstalk};
 pub use decode::{DecodeParams, DecodeScore, Decoded, decode, depth_error, score};
 pub use device::Device;
 pub use error::Error;

@@ -1,7 +1,7 @@
 //! The projector–camera rig of shared/docs/rig-format.md: two devices, `projector_from_camera`, the
 //! pattern; and triangulation of a camera pixel with the projector coordinate it sees.
 
-use glam::{DAffine3, DVec2, DVec3};
+use glam::{DAffine3, DMat3, DVec2, DVec3};
 use mlfm_kinematics::so3;
 
 use crate::{Device, Error, Orientation, Pattern, parse_hex_color};
@@ -17,6 +17,33 @@ pub struct Rig {
     pub projector_from_camera: DAffine3,
     /// The slide.
     pub pattern: Pattern,
+    /// The projector-to-camera colour crosstalk, when calibrated ([`crate::calibrate_crosstalk`]):
+    /// column j is the camera's linear RGB response to the projector's primary j (red, green, blue),
+    /// up to one scale. JSON (an extension of the rig format): `"color_crosstalk"`, three rows
+    /// (camera red, green, blue) of three numbers. `None`: the camera's channels are taken as the
+    /// projector's.
+    pub color_crosstalk: Option<DMat3>,
+}
+
+/// The optional `"color_crosstalk"` of a rig: three rows of three finite numbers, invertible.
+fn crosstalk(v: &serde_json::Value) -> Result<Option<DMat3>, String> {
+    let Some(c) = v.get("color_crosstalk") else { return Ok(None) };
+    let bad = || "\"color_crosstalk\" must be three rows of three finite numbers".to_string();
+    let rows = c.as_array().filter(|r| r.len() == 3).ok_or_else(bad)?;
+    let mut m = [[0.0; 3]; 3];
+    for (row, r) in m.iter_mut().zip(rows) {
+        let r = r.as_array().filter(|r| r.len() == 3).ok_or_else(bad)?;
+        for (x, v) in row.iter_mut().zip(r) {
+            *x = v.as_f64().filter(|x| x.is_finite()).ok_or_else(bad)?;
+        }
+    }
+    // rows in the file, columns in the matrix
+    let m = DMat3::from_cols_array_2d(&m).transpose();
+    let scale = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
+    if !(scale > 0.0 && m.determinant().abs() > 1e-6 * scale) {
+        return Err("\"color_crosstalk\" is singular: the camera could not tell the projector's colours apart".into());
+    }
+    Ok(Some(m))
 }
 
 fn field<'a>(v: &'a serde_json::Value, key: &str) -> Result<&'a serde_json::Value, String> {
@@ -127,7 +154,8 @@ impl Rig {
         if DVec3::from_array(tr).length() < 1.0 {
             return Err("projector_from_camera: a baseline under 1 mm cannot triangulate".into());
         }
-        Ok(Rig { camera, projector, projector_from_camera, pattern })
+        let color_crosstalk = crosstalk(&v)?;
+        Ok(Rig { camera, projector, projector_from_camera, pattern, color_crosstalk })
     }
 
     /// Reads a rig file; errors name it.
@@ -244,6 +272,38 @@ impl Rig {
             }
         }
         Some(ray * (0.5 * (lo + hi)))
+    }
+
+    /// The rig's JSON (shared/docs/rig-format.md, the pattern as an explicit colour list, with
+    /// `"color_crosstalk"` when calibrated): what [`Rig::parse_json`] reads back.
+    pub fn to_json(&self) -> String {
+        let device = |d: &crate::Device| {
+            serde_json::json!({"width": d.width, "height": d.height, "fx": d.fx, "fy": d.fy, "cx": d.cx, "cy": d.cy,
+                "skew": d.skew, "distortion": d.distortion})
+        };
+        let orientation = match self.pattern.orientation {
+            Orientation::Vertical => "vertical",
+            Orientation::Horizontal => "horizontal",
+        };
+        let colors: Vec<String> =
+            self.pattern.colors.iter().map(|c| format!("#{:02X}{:02X}{:02X}", c[0], c[1], c[2])).collect();
+        // the least window whose colours are unique: what the reader validates the list with
+        let window = (2..=self.pattern.colors.len()).find(|n| self.pattern.validate(*n).is_ok()).unwrap_or(3);
+        let mut v = serde_json::json!({
+            "camera": device(&self.camera),
+            "projector": device(&self.projector),
+            "projector_from_camera": {
+                "rotation_vector": so3::log(self.projector_from_camera.matrix3).to_array(),
+                "translation_mm": self.projector_from_camera.translation.to_array(),
+            },
+            "pattern": {"orientation": orientation, "stripe_width_px": self.pattern.stripe_width_px,
+                "offset_px": self.pattern.offset_px, "colors": colors, "window": window},
+        });
+        if let Some(m) = self.color_crosstalk {
+            let rows = m.transpose().to_cols_array_2d();
+            v["color_crosstalk"] = serde_json::json!(rows);
+        }
+        serde_json::to_string_pretty(&v).unwrap_or_default()
     }
 
     /// The camera from projector transform.

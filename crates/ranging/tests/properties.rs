@@ -208,3 +208,137 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     assert!(hand.coverage() >= 0.74 && hand.mean_mm.abs() <= 0.2 && hand.std_mm <= 1.0, "{hand:?}");
     assert!(hand.gross_fraction() <= 0.015, "{hand:?}");
 }
+
+/// The ball-and-wall scene of [`simulated_capture_is_consistent`] through `rig`, with `params`.
+fn ball_and_wall(rig: &Rig, params: &mlfm_ranging::CaptureParams) -> mlfm_ranging::Capture {
+    use glam::DAffine3;
+    use mlfm_kinematics::Segment;
+    use mlfm_models::{EllipsoidSpec, Plane, PosedEllipsoid, PosedEllipsoids, Scene};
+    let spec = EllipsoidSpec { segment: Segment::Palm, center: DVec3::ZERO, radii: DVec3::splat(40.0) };
+    let camera_from_unit = DAffine3::from_translation(DVec3::new(0.0, 0.0, 420.0)) * spec.segment_from_unit();
+    let ball = PosedEllipsoid { spec, camera_from_unit, unit_from_camera: camera_from_unit.inverse() };
+    let scene = Scene::default()
+        .with_ellipsoids(PosedEllipsoids { items: vec![ball] })
+        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::NEG_Z));
+    mlfm_ranging::simulate(rig, &scene, params)
+}
+
+/// Horizontal stripes (a projector below the camera: a vertical baseline) decode along image columns
+/// as well as vertical ones along rows: the same scene, the same figures within the same bounds.
+#[test]
+fn horizontal_stripes_decode_like_vertical_ones() {
+    use mlfm_ranging::{CaptureParams, DecodeParams, decode, score};
+    let rig_for = |orientation: &str, rotation: &str, translation: &str| {
+        Rig::parse_json(&format!(
+            r#"{{"camera": {{"width": 320, "height": 240, "fx": 300, "fy": 300, "cx": 159.5, "cy": 119.5}},
+                "projector": {{"width": 1024, "height": 1024, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 511.5}},
+                "projector_from_camera": {{"rotation_vector": {rotation}, "translation_mm": {translation}}},
+                "pattern": {{"orientation": "{orientation}", "stripe_width_px": 24, "offset_px": 0,
+                            "de_bruijn": {{"colors": 5, "window": 3}}}}}}"#
+        ))
+        .unwrap()
+    };
+    let vertical = rig_for("vertical", "[0, 0.2, 0]", "[-120, 0, 10]");
+    let horizontal = rig_for("horizontal", "[-0.2, 0, 0]", "[0, -120, 10]");
+    let params = DecodeParams { window: 3, ..Default::default() };
+    let mut figures = Vec::new();
+    for rig in [&vertical, &horizontal] {
+        let capture = ball_and_wall(rig, &CaptureParams::default());
+        let decoded = decode(rig, &capture.rgb, &params).unwrap();
+        let ball = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
+        let wall = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
+        println!("{:?}: ball {ball}\n          wall {wall}", rig.pattern.orientation);
+        assert!(ball.seen > 1500 && wall.seen > 15000, "{ball:?} {wall:?}");
+        assert!(ball.coverage() >= 0.6 && ball.mean_mm.abs() <= 0.3 && ball.std_mm <= 1.2, "{ball:?}");
+        assert!(wall.coverage() >= 0.9 && wall.mean_mm.abs() <= 0.3 && wall.std_mm <= 1.5, "{wall:?}");
+        assert!(ball.gross_fraction() <= 0.04 && wall.gross_fraction() <= 0.005, "{ball:?} {wall:?}");
+        figures.push((ball.coverage(), wall.coverage()));
+    }
+    // the two orientations see the scene alike: coverage within a few per cent
+    assert!((figures[0].1 - figures[1].1).abs() < 0.05, "{figures:?}");
+}
+
+/// A rig written by `to_json` (explicit colours, the least unique window, the crosstalk) reads back
+/// unchanged.
+#[test]
+fn rig_json_round_trip() {
+    let mut rig = Rig::parse_json(mlfm_ranging::example::RIG_JSON).unwrap();
+    rig.color_crosstalk = Some(glam::DMat3::from_cols(
+        DVec3::new(0.9, 0.2, 0.05),
+        DVec3::new(0.25, 0.8, 0.2),
+        DVec3::new(0.05, 0.3, 0.85),
+    ));
+    let back = Rig::parse_json(&rig.to_json()).unwrap();
+    assert_eq!(back.pattern, rig.pattern);
+    assert_eq!(back.camera, rig.camera);
+    assert_eq!(back.projector, rig.projector);
+    assert!(back.projector_from_camera.abs_diff_eq(rig.projector_from_camera, 1e-12));
+    assert!(back.color_crosstalk.unwrap().abs_diff_eq(rig.color_crosstalk.unwrap(), 1e-15));
+    // a singular or malformed crosstalk is refused, naming the field
+    for bad in [r#"[[1,0,0],[0,1,0],[1,1,0]]"#, r#"[[1,0],[0,1]]"#, r#""red""#] {
+        let text = mlfm_ranging::example::RIG_JSON.replacen('{', &format!(r#"{{"color_crosstalk": {bad}, "#), 1);
+        let e = Rig::parse_json(&text).unwrap_err();
+        assert!(e.contains("color_crosstalk"), "{e}");
+    }
+}
+
+/// Strong colour crosstalk (a camera whose filters overlap much more than the default's) misreads
+/// stripe colours; the crosstalk calibrated from one capture of the pattern on a plain wall recovers
+/// the simulated mixing and most of the decoding. Two cameras: off-diagonal responses up to 0.3 (the
+/// uncalibrated decoder still reads a quarter of the desk: refinement from no crosstalk finds it) and
+/// up to 0.4 (it reads almost nothing: the clustering bootstrap finds it). Bounds: the figures
+/// measured (docs/RANGING.md) with a margin; the hand stays below the desk because the skin's tint
+/// acts after the mixing in the simulator (`albedo ⊙ (M c)`), which unmixing cannot undo.
+#[test]
+fn crosstalk_calibrated_from_a_plain_wall() {
+    use glam::DMat3;
+    use mlfm_kinematics::HandShape;
+    use mlfm_models::{HandModel, Plane, Scene};
+    use mlfm_ranging::{CaptureParams, DecodeParams, calibrate_crosstalk, decode, example, score, simulate};
+    let rig = Rig::parse_json(example::RIG_JSON).unwrap();
+    let model = HandModel::new(&HandShape::default()).unwrap();
+    let skinned = model.skin.skin(&model.kinematics.forward(&example::hand_pose()));
+    let scene = Scene::default().with_skin(&model.skin, &skinned).unwrap().with_plane(example::desk());
+    // (crosstalk, least calibrated hand coverage)
+    let cameras = [
+        (DMat3::from_cols(DVec3::new(0.8, 0.25, 0.05), DVec3::new(0.22, 0.75, 0.25), DVec3::new(0.04, 0.3, 0.75)), 0.6),
+        (DMat3::from_cols(DVec3::new(0.75, 0.35, 0.08), DVec3::new(0.3, 0.7, 0.35), DVec3::new(0.06, 0.4, 0.7)), 0.4),
+    ];
+    for (strong, least_hand) in cameras {
+        let params = CaptureParams { crosstalk: strong, ..CaptureParams::default() };
+        // the calibration capture: a plain wall (white paper) at 500 mm, another seed of noise
+        let wall =
+            Scene::default().with_plane(Plane::through(DVec3::new(0.0, 0.0, 500.0), DVec3::new(0.0, -0.1, -1.0)));
+        let plain = simulate(&rig, &wall, &CaptureParams { desk_albedo: [0.8, 0.8, 0.78], seed: 9, ..params.clone() });
+        let fit = calibrate_crosstalk(&rig, &plain.rgb, &DecodeParams::default()).unwrap();
+        println!("fit {fit:?}");
+        let truth = strong / ((strong.x_axis.x + strong.y_axis.y + strong.z_axis.z) / 3.0);
+        for j in 0..3 {
+            let (a, b) = (fit.crosstalk.col(j), truth.col(j));
+            assert!((a - b).length() < 0.05 * b.length(), "column {j}: {a} vs {b}");
+        }
+        assert!(fit.pixels > 30_000 && fit.colors >= 4 && fit.rms < 0.03, "{fit:?}");
+        // the hand over the desk under the same camera, decoded without and with the calibration
+        let capture = simulate(&rig, &scene, &params);
+        let calibrated = Rig { color_crosstalk: Some(fit.crosstalk), ..rig.clone() };
+        let mut scores = Vec::new();
+        for r in [&rig, &calibrated] {
+            let decoded = decode(r, &capture.rgb, &DecodeParams::default()).unwrap();
+            let hand = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
+            let desk = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
+            println!("calibrated {}: hand {hand}\n                  desk {desk}", r.color_crosstalk.is_some());
+            scores.push((hand, desk));
+        }
+        let ((hand0, desk0), (hand1, desk1)) = (scores[0], scores[1]);
+        assert!(desk1.coverage() >= 0.95 && desk1.gross_fraction() <= 0.01, "{desk1:?}");
+        assert!(desk1.mean_mm.abs() <= 0.15 && desk1.std_mm <= 1.1, "{desk1:?}");
+        assert!(desk1.coverage() > desk0.coverage() + 0.5, "{desk0:?} -> {desk1:?}");
+        assert!(hand1.coverage() >= least_hand && hand1.coverage() > hand0.coverage() + 0.25, "{hand0:?} -> {hand1:?}");
+        assert!(hand1.gross_fraction() < hand0.gross_fraction(), "{hand0:?} -> {hand1:?}");
+    }
+    // a capture that is not of the pattern on a surface is refused with a reason
+    let dark = vec![[3u8, 2, 4]; 640 * 480];
+    let e = calibrate_crosstalk(&rig, &dark, &DecodeParams::default()).unwrap_err();
+    assert!(e.contains("plain"), "{e}");
+    assert!(calibrate_crosstalk(&rig, &dark[1..], &DecodeParams::default()).is_err());
+}

@@ -246,6 +246,20 @@ fn range_reports_bad_files() {
     std::fs::write(&blocker, b"x").unwrap();
     let unwritable = blocker.join("depth.png");
     fails_with(&["range", s(&capture), "--rig", s(&rig), "--out", s(&unwritable)], &["file/depth.png"]);
+    // colour calibration: the same readers, and a capture that shows no pattern on a surface is
+    // refused with a reason, the rig file untouched
+    let calibrated = dir.join("calibrated.json");
+    fails_with(&["calibrate-colors", s(&missing), "--rig", s(&rig), "--out", s(&calibrated)], &["missing.png"]);
+    fails_with(
+        &["calibrate-colors", s(&gray), "--rig", s(&rig), "--out", s(&calibrated)],
+        &["gray16.png", "8-bit RGB"],
+    );
+    fails_with(&["calibrate-colors", s(&capture), "--rig", s(&bad_rig), "--out", s(&calibrated)], &["bad_rig.json"]);
+    fails_with(
+        &["calibrate-colors", s(&capture), "--rig", s(&rig), "--out", s(&calibrated)],
+        &["capture.png", "plain"],
+    );
+    assert!(!calibrated.exists());
     // and a capture it can read decodes to a 16-bit PNG of the camera's size
     let (ok, _, err) = mlfm(&["range", s(&capture), "--rig", s(&rig), "--out", s(&out)]);
     assert!(ok, "{err}");

@@ -98,6 +98,19 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Calibrate a rig's colour crosstalk from a capture of its pattern on a plain matte surface (a
+    /// wall, a sheet of paper filling much of the image; 8-bit RGB PNG or JPEG) and write the rig with
+    /// it ("color_crosstalk", which `mlfm range` then undoes before reading the stripe colours).
+    CalibrateColors {
+        /// The capture of the pattern on a plain surface.
+        capture: PathBuf,
+        /// The rig (shared/docs/rig-format.md).
+        #[arg(long)]
+        rig: PathBuf,
+        /// The rig file to write (may be the same as --rig).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Extract the features of one depth frame (16-bit PNG, mm) and draw or print them.
     Features {
         /// The depth frame.
@@ -143,6 +156,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::EvalFeatures { seq } => eval_features(&seq),
         Command::Range { capture, rig, out } => range(&capture, &rig, &out),
+        Command::CalibrateColors { capture, rig, out } => calibrate_colors(&capture, &rig, &out),
     }
 }
 
@@ -489,8 +503,36 @@ fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// One capture decoded to u16 mm on the rig camera's own (distorted) pixels.
-fn decode_capture(capture: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path) -> Result<Vec<u16>> {
+/// `mlfm calibrate-colors PLAIN --rig RIG --out RIG2`.
+fn calibrate_colors(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
+    let mut rig = mlfm_ranging::Rig::read(rig_path)?;
+    let pixels = read_capture(capture, &rig)?;
+    let fit = mlfm_ranging::calibrate_crosstalk(&rig, &pixels, &mlfm_ranging::DecodeParams::default())
+        .map_err(|e| anyhow::anyhow!("{}: {e}", capture.display()))?;
+    let m = fit.crosstalk;
+    out!(
+        "{}: {} pixels in {} stripe colours, {} rounds, residual {:.4}",
+        capture.display(),
+        fit.pixels,
+        fit.colors,
+        fit.rounds,
+        fit.rms
+    );
+    out!("crosstalk (rows: camera R, G, B; columns: projector R, G, B):");
+    for r in 0..3 {
+        out!("  {:7.4} {:7.4} {:7.4}", m.col(0)[r], m.col(1)[r], m.col(2)[r]);
+    }
+    rig.color_crosstalk = Some(m);
+    // written whole to a temporary file first: a failed write leaves the old rig intact
+    let tmp = out.with_extension("json.tmp");
+    std::fs::write(&tmp, rig.to_json() + "\n").with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, out).with_context(|| format!("{}: cannot write", out.display()))?;
+    out!("wrote {}", out.display());
+    Ok(())
+}
+
+/// An 8-bit RGB capture of the rig camera's size, as pixels.
+fn read_capture(capture: &Path, rig: &mlfm_ranging::Rig) -> Result<Vec<[u8; 3]>> {
     let image = image::open(capture).with_context(|| format!("{}: not a readable image", capture.display()))?;
     let image::DynamicImage::ImageRgb8(rgb) = image else {
         anyhow::bail!("{}: expected an 8-bit RGB image, got {:?}", capture.display(), image.color());
@@ -505,7 +547,12 @@ fn decode_capture(capture: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path) -> R
             rig.camera.height
         );
     }
-    let pixels: Vec<[u8; 3]> = rgb.pixels().map(|p| p.0).collect();
+    Ok(rgb.pixels().map(|p| p.0).collect())
+}
+
+/// One capture decoded to u16 mm on the rig camera's own (distorted) pixels.
+fn decode_capture(capture: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path) -> Result<Vec<u16>> {
+    let pixels = read_capture(capture, rig)?;
     let decoded = mlfm_ranging::decode(rig, &pixels, &mlfm_ranging::DecodeParams::default())
         .map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
     Ok(decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect())
