@@ -26,7 +26,7 @@
 //!    written at its pixel; pixels between two edges of one surface (depths within `max_step_mm`)
 //!    are interpolated with a lower confidence.
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 
 use crate::{Orientation, Rig};
 
@@ -96,28 +96,116 @@ struct Run {
     index: Option<usize>,
 }
 
-/// Votes for a run's stripe index: (index, votes), a handful at most.
-#[derive(Default, Clone)]
-struct Votes(Vec<(usize, u32)>);
+/// Votes for a run's stripe index: (index, votes). A run lies in at most `window` windows, so it
+/// gets at most that many distinct indices; beyond [`VOTES`] of them (windows longer than that) the
+/// later ones are dropped.
+#[derive(Default, Clone, Copy)]
+struct Votes {
+    len: u8,
+    items: [(u32, u32); VOTES],
+}
+
+const VOTES: usize = 8;
 
 impl Votes {
     fn add(&mut self, index: usize) {
-        match self.0.iter_mut().find(|(i, _)| *i == index) {
+        let items = &mut self.items[..self.len as usize];
+        match items.iter_mut().find(|(i, _)| *i as usize == index) {
             Some(v) => v.1 += 1,
-            None => self.0.push((index, 1)),
+            None if (self.len as usize) < VOTES => {
+                self.items[self.len as usize] = (index as u32, 1);
+                self.len += 1;
+            }
+            None => {}
         }
     }
 
     /// The most voted index (the first among equals).
     fn best(&self) -> Option<usize> {
-        let mut best: Option<(usize, u32)> = None;
-        for &(i, n) in &self.0 {
+        let mut best: Option<(u32, u32)> = None;
+        for &(i, n) in &self.items[..self.len as usize] {
             if best.is_none_or(|b| n > b.1) {
                 best = Some((i, n));
             }
         }
-        best.map(|b| b.0)
+        best.map(|b| b.0 as usize)
     }
+}
+
+/// The pattern's windows of `n` colours (3 bits each, packed) → their first stripe: a direct table
+/// for windows of up to 18 bits, a hash map beyond.
+enum WindowIndex {
+    Table(Vec<u32>),
+    Map(std::collections::HashMap<u64, usize>),
+}
+
+impl WindowIndex {
+    fn new(codes: &[u8], n: usize) -> WindowIndex {
+        let keys = codes.windows(n).map(|win| pack(win.iter().copied()));
+        if 3 * n <= 18 {
+            let mut table = vec![u32::MAX; 1 << (3 * n)];
+            for (i, key) in keys.enumerate() {
+                table[key as usize] = i as u32;
+            }
+            WindowIndex::Table(table)
+        } else {
+            WindowIndex::Map(keys.enumerate().map(|(i, key)| (key, i)).collect())
+        }
+    }
+
+    fn get(&self, key: u64) -> Option<usize> {
+        match self {
+            WindowIndex::Table(t) => t.get(key as usize).filter(|i| **i != u32::MAX).map(|i| *i as usize),
+            WindowIndex::Map(m) => m.get(&key).copied(),
+        }
+    }
+}
+
+/// Triangulation of camera pixels with stripe edges: each edge's plane built once per decode when
+/// the projector has no distortion (the same arithmetic as [`Rig::triangulate`]), else through it.
+struct EdgePlanes<'a> {
+    rig: &'a Rig,
+    z_range: (f64, f64),
+    /// per edge `i` (between stripes `i − 1` and `i`), its plane; empty with projector distortion
+    planes: Vec<(DVec3, f64)>,
+}
+
+impl<'a> EdgePlanes<'a> {
+    fn new(rig: &'a Rig, z_range: (f64, f64)) -> EdgePlanes<'a> {
+        let planes = if rig.projector.distortion.iter().all(|k| *k == 0.0) {
+            (0..=rig.pattern.colors.len()).map(|i| rig.coordinate_plane(rig.pattern.edge(i))).collect()
+        } else {
+            Vec::new()
+        };
+        EdgePlanes { rig, z_range, planes }
+    }
+
+    /// The camera-frame point of `pixel` on edge `i`'s plane, within the depth range.
+    fn triangulate(&self, pixel: DVec2, i: usize) -> Option<DVec3> {
+        match self.planes.get(i) {
+            Some(plane) => self.rig.on_plane(self.rig.camera.ray(pixel), *plane, self.z_range.0, self.z_range.1),
+            None => self.rig.triangulate(pixel, self.rig.pattern.edge(i), self.z_range.0, self.z_range.1),
+        }
+    }
+}
+
+/// Colours (3 bits each) packed into a key, the first in the highest bits.
+fn pack(colors: impl Iterator<Item = u8>) -> u64 {
+    colors.fold(0u64, |key, c| key << 3 | c as u64)
+}
+
+/// Per brightest byte `m` of a pixel: the least byte whose linear value exceeds half of `m`'s (a
+/// channel at or above it counts as lit, as [`classify`] decides), and whether `m` is lit at all.
+fn byte_thresholds(table: &[f64], min_signal: f64) -> [(u8, bool); 256] {
+    let mut out = [(0u8, false); 256];
+    for m in 0..256 {
+        let max = table[m];
+        let lit = max >= min_signal;
+        // classify: c / max > 0.5; the table is increasing, so the bytes that pass form a tail
+        let t = (0..256).find(|&v| table[v] / max > 0.5).unwrap_or(256);
+        out[m] = (t.min(255) as u8, lit && t < 256);
+    }
+    out
 }
 
 /// The lines a capture is decoded along: image rows for vertical stripes, image columns for
@@ -190,12 +278,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     }
     let codes: Vec<u8> = rig.pattern.colors.iter().map(|c| code_of(*c)).collect();
     let used: u16 = codes.iter().map(|c| 1u16 << c).fold(0, |a, b| a | b);
-    // windows of n colours (3 bits each) → their first stripe
-    let pack = |colors: &mut dyn Iterator<Item = u8>| colors.fold(0u64, |key, c| key << 3 | c as u64);
-    let mut windows = std::collections::HashMap::with_capacity(codes.len());
-    for (i, win) in codes.windows(n).enumerate() {
-        windows.insert(pack(&mut win.iter().copied()), i);
-    }
+    let windows = WindowIndex::new(&codes, n);
     // gamma undone by table: 256 values
     let table: Vec<f64> = (0..=255u8).map(|v| (v as f64 / 255.0).powf(params.gamma)).collect();
     // the projector's colour from the camera's: the crosstalk undone (negative parts are noise)
@@ -207,16 +290,28 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             Some(u) => (u * glam::DVec3::from_array(c)).max(glam::DVec3::ZERO).to_array(),
         }
     };
+    // without a crosstalk to undo, a pixel's class follows from its bytes alone: the brightest byte
+    // and a threshold per brightest byte (the same decision as `classify` on the linear values)
+    let thresholds = byte_thresholds(&table, params.min_signal);
+    let class = |p: [u8; 3]| -> Option<u8> {
+        if unmix.is_some() {
+            return classify(linear(p), params.min_signal);
+        }
+        let m = p[0].max(p[1]).max(p[2]);
+        let (t, lit) = thresholds[m as usize];
+        lit.then(|| (p[0] >= t) as u8 | ((p[1] >= t) as u8) << 1 | ((p[2] >= t) as u8) << 2)
+    };
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
     let mut rows: Vec<Vec<Run>> = Vec::with_capacity(h);
     let mut colors: Vec<Option<u8>> = Vec::with_capacity(w);
     let mut votes: Vec<Votes> = Vec::new();
     let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
+    let edges = EdgePlanes::new(rig, params.z_range);
     for y in 0..h {
         let row = &rgb[y * w..(y + 1) * w];
         colors.clear();
         // a colour the slide never shows is a blurred transition between two stripes: unknown
-        colors.extend(row.iter().map(|p| classify(linear(*p), params.min_signal).filter(|k| used & (1 << k) != 0)));
+        colors.extend(row.iter().map(|p| class(*p).filter(|k| used & (1 << k) != 0)));
         let mut runs: Vec<Run> = Vec::new();
         let mut x = 0;
         while x < w {
@@ -240,7 +335,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             if !(k..k + n - 1).all(|j| runs[j + 1].start <= runs[j].end + 3) {
                 continue;
             }
-            if let Some(&i) = windows.get(&pack(&mut runs[k..k + n].iter().map(|r| r.color))) {
+            if let Some(i) = windows.get(pack(runs[k..k + n].iter().map(|r| r.color))) {
                 for j in 0..n {
                     votes[k + j].add(i + j);
                 }
@@ -249,7 +344,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         for (r, v) in runs.iter_mut().zip(&votes) {
             r.index = v.best();
         }
-        identify_short_groups(rig, lines, &codes, &mut runs, y, centre, params);
+        identify_short_groups(rig, &edges, lines, &codes, &mut runs, y, centre, params);
         rows.push(runs);
     }
     // stripes run along columns: a run still unknown takes the index of the run of its colour that
@@ -284,6 +379,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
         }
     }
+    let edge_planes = edges;
     let mut edges: Vec<(f64, f64)> = Vec::new(); // (x, depth)
     for (y, runs) in rows.iter().enumerate() {
         let row = &rgb[y * w..(y + 1) * w];
@@ -316,8 +412,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let denom = g0 - 2.0 * g1 + g2;
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             let xe = peak as f64 + shift;
-            let coordinate = rig.pattern.edge(b);
-            if let Some(p) = rig.triangulate(lines.pixel(xe, y), coordinate, params.z_range.0, params.z_range.1) {
+            if let Some(p) = edge_planes.triangulate(lines.pixel(xe, y), b) {
                 edges.push((xe, p.z));
                 let xi = xe.round().clamp(0.0, (w - 1) as f64) as usize;
                 out.depth[y * w + xi] = p.z as f32;
@@ -327,15 +422,23 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // beyond the last edge of a surface, over the rest of that run (a hand's outline, a shadow's):
         // extrapolate along the slope of the last two edges of the surface (flat after a single one)
         let same_surface = |a: (f64, f64), b: (f64, f64)| (a.1 - b.1).abs() <= params.max_step_mm && b.0 - a.0 <= 12.0;
+        // runs and edges are both in x order, and each run's bounds grow with it: the edges at a
+        // run's ends by three pointers that only move forward
+        let (mut first, mut split, mut past) = (0, 0, 0);
         for r in runs {
             if r.index.is_none() {
                 continue;
             }
-            // edges at this run's left and right ends (edges are in x order)
+            // edges at this run's left and right ends: first ≥ start − 1, split ≥ mid, past > end
             let mid = 0.5 * (r.start + r.end) as f64;
-            let first = edges.partition_point(|e| e.0 < r.start as f64 - 1.0);
-            let split = edges.partition_point(|e| e.0 < mid);
-            let past = edges.partition_point(|e| e.0 <= r.end as f64);
+            let advance = |k: &mut usize, before: &dyn Fn(f64) -> bool| {
+                while *k < edges.len() && before(edges[*k].0) {
+                    *k += 1;
+                }
+            };
+            advance(&mut first, &|x| x < r.start as f64 - 1.0);
+            advance(&mut split, &|x| x < mid);
+            advance(&mut past, &|x| x <= r.end as f64);
             let left = (first < split).then_some(first);
             let right = (split < past).then(|| past - 1);
             let slope = |k: usize, towards: isize| {
@@ -391,27 +494,39 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
 /// of them) is made unknown.
 fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
     let depth = out.depth.clone();
-    let mut around = [0f32; 4];
     for y in 0..h {
+        let rows: Vec<&[f32]> = (y.saturating_sub(2)..(y + 3).min(h))
+            .filter(|yy| *yy != y)
+            .map(|yy| &depth[yy * w..(yy + 1) * w])
+            .collect();
         for x in 0..w {
             let z = depth[y * w + x];
             if z <= 0.0 {
                 continue;
             }
+            let mut around = [0f32; 4];
             let mut n = 0;
-            for yy in y.saturating_sub(2)..(y + 3).min(h) {
-                let v = depth[yy * w + x];
-                if yy != y && v > 0.0 {
+            for r in &rows {
+                let v = r[x];
+                if v > 0.0 {
                     around[n] = v;
                     n += 1;
                 }
             }
-            if n < 2 {
-                continue;
-            }
-            let around = &mut around[..n];
-            around.sort_by(f32::total_cmp);
-            let median = if n % 2 == 1 { around[n / 2] } else { 0.5 * (around[n / 2 - 1] + around[n / 2]) };
+            let median = match n {
+                2 => 0.5 * (around[0] + around[1]),
+                3 => {
+                    let [a, b, c] = [around[0], around[1], around[2]];
+                    a.min(b).max(a.max(b).min(c))
+                }
+                4 => {
+                    // the mean of the middle two: the sum less the least and the greatest
+                    let [a, b, c, d] = around;
+                    let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
+                    0.5 * (a + b + c + d - lo - hi)
+                }
+                _ => continue,
+            };
             if ((z - median) as f64).abs() > max_step {
                 let i = y * w + x;
                 out.depth[i] = 0.0;
@@ -426,8 +541,10 @@ fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
 /// far apart in depth (a pair of colours recurs every ~`k²` stripes), so the one whose depth lies
 /// near the row's identified surfaces — from 250 mm in front of the nearest to 30 mm behind it —
 /// is taken when it is the only one.
+#[allow(clippy::too_many_arguments)]
 fn identify_short_groups(
     rig: &Rig,
+    edges: &EdgePlanes,
     lines: Lines,
     codes: &[u8],
     runs: &mut [Run],
@@ -441,6 +558,12 @@ fn identify_short_groups(
         let x = 0.5 * (r.start + r.end - 1) as f64;
         rig.triangulate(lines.pixel(x, y), centre(i), params.z_range.0, params.z_range.1).map(|p| p.z)
     };
+    // only rows with such a group need the depths of their identified runs
+    let group_exists =
+        runs.windows(2).any(|p| p[0].index.is_none() && p[1].index.is_none() && p[1].start <= p[0].end + 3);
+    if !group_exists {
+        return;
+    }
     let known: Vec<(f64, f64)> =
         runs.iter().filter_map(|r| depth_of(r).map(|z| (0.5 * (r.start + r.end) as f64, z))).collect();
     if known.is_empty() {
@@ -472,8 +595,7 @@ fn identify_short_groups(
                 if (0..m).any(|j| codes[i + j] != runs[k + j].color) {
                     continue;
                 }
-                let Some(p) = rig.triangulate(boundary, rig.pattern.edge(i + 1), params.z_range.0, params.z_range.1)
-                else {
+                let Some(p) = edges.triangulate(boundary, i + 1) else {
                     continue;
                 };
                 if p.z >= z_ref - 250.0 && p.z <= z_ref + 30.0 {

@@ -193,23 +193,11 @@ impl Rig {
     /// [`Rig::triangulate`] for a camera ray already undistorted (any length, positive z).
     pub fn triangulate_ray(&self, ray: DVec3, coordinate: f64, z_min: f64, z_max: f64) -> Option<DVec3> {
         let ray = ray / ray.z;
-        // Without projector distortion the points of one projector coordinate form a plane through
-        // its centre (skew included): the ray meets it in closed form.
-        let p = &self.projector;
-        let normal_in_projector = match self.pattern.orientation {
-            Orientation::Vertical => DVec3::new(p.fx, p.fx * p.skew, -(coordinate - p.cx)),
-            Orientation::Horizontal => DVec3::new(0.0, p.fy, -(coordinate - p.cy)),
-        };
-        let r = self.projector_from_camera.matrix3;
-        let t = self.projector_from_camera.translation;
-        let normal = r.transpose() * normal_in_projector;
-        let denominator = normal.dot(ray);
-        let plane_z = (denominator.abs() > 1e-12).then(|| -normal_in_projector.dot(t) / denominator);
-        if p.distortion.iter().all(|k| *k == 0.0) {
-            let z = plane_z?;
-            let point = ray * z;
-            let in_front = self.projector_from_camera.transform_point3(point).z > 1e-9;
-            return (z >= z_min && z <= z_max && in_front).then_some(point);
+        let plane = self.coordinate_plane(coordinate);
+        let denominator = plane.0.dot(ray);
+        let plane_z = (denominator.abs() > 1e-12).then(|| plane.1 / denominator);
+        if self.projector.distortion.iter().all(|k| *k == 0.0) {
+            return self.on_plane(ray, plane, z_min, z_max);
         }
         // With distortion, the plane's depth seeds a bracket of ±5 % for the iteration below (the
         // whole range when that bracket holds no root)
@@ -229,6 +217,30 @@ impl Rig {
             return None;
         }
         self.solve_along(ray, &f, lo, hi, flo, fhi)
+    }
+
+    /// The plane (through the projector's centre, skew included) of the points whose projector
+    /// coordinate is `coordinate`, ignoring projector distortion: `(n, d)` with `n · X = d` for camera
+    /// points `X` (scaled so that a ray `(x, y, 1)` meets it at depth `d / (n · ray)`).
+    pub(crate) fn coordinate_plane(&self, coordinate: f64) -> (DVec3, f64) {
+        let p = &self.projector;
+        let normal_in_projector = match self.pattern.orientation {
+            Orientation::Vertical => DVec3::new(p.fx, p.fx * p.skew, -(coordinate - p.cx)),
+            Orientation::Horizontal => DVec3::new(0.0, p.fy, -(coordinate - p.cy)),
+        };
+        let r = self.projector_from_camera.matrix3;
+        let t = self.projector_from_camera.translation;
+        (r.transpose() * normal_in_projector, -normal_in_projector.dot(t))
+    }
+
+    /// Where ray `(x, y, 1)` meets `plane` ([`Rig::coordinate_plane`]) between `z_min` and `z_max` mm
+    /// in front of the projector: exact for a projector without distortion.
+    pub(crate) fn on_plane(&self, ray: DVec3, plane: (DVec3, f64), z_min: f64, z_max: f64) -> Option<DVec3> {
+        let denominator = plane.0.dot(ray);
+        let z = (denominator.abs() > 1e-12).then(|| plane.1 / denominator)?;
+        let point = ray * z;
+        let in_front = self.projector_from_camera.transform_point3(point).z > 1e-9;
+        (z >= z_min && z <= z_max && in_front).then_some(point)
     }
 
     /// The root of `f` (projector coordinate minus the sought one along `ray` at depth z) in a bracket.
