@@ -131,6 +131,7 @@ pub(crate) fn features(bytes: &[u8]) {
         .collect();
     // the defaults, and with the dropout fill on
     let mut filled = FeatureParams::default();
+    filled.segment.fill_unknown = mlfm_features::FillUnknown::Always;
     filled.segment.fill_unknown_mm = 8.0;
     for params in [FeatureParams::default(), filled] {
         let mut extractor = FeatureExtractor::new(params);

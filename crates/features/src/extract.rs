@@ -77,6 +77,8 @@ pub struct FingerSilhouette {
 pub struct Features {
     /// Hand pixels.
     pub mask_area: usize,
+    /// Whether dropouts on the hand were filled ([`crate::SegmentParams::fill_unknown`]).
+    pub filled_dropouts: bool,
     /// The typing surface.
     pub plane: Option<SurfacePlane>,
     /// The ordered hand contour.
@@ -127,6 +129,7 @@ impl FeatureExtractor {
         let seg = self.segmenter.segment(depth, camera)?;
         out.mask_area = seg.area;
         out.plane = seg.plane;
+        out.filled_dropouts = seg.filled;
         // the hand's pixels with a depth, row-major: the component's pixel list, filtered
         self.hand_pixels.clear();
         self.hand_pixels.extend(seg.pixels.iter().filter(|&&i| depth[i as usize] != 0));

@@ -47,4 +47,4 @@ pub use curvature::{CurvatureParams, Extremum, ExtremumKind, k_curvature_extrema
 pub use error::Error;
 pub use extract::{FeatureExtractor, FeatureParams, Features, FingerSilhouette, Fingertip, label_fingertips};
 pub use io::{decode_depth_png, parse_camera_json, read_camera_json, read_depth_png};
-pub use segment::{SegmentParams, Segmentation, Segmenter, SurfacePlane};
+pub use segment::{FillUnknown, SegmentParams, Segmentation, Segmenter, SurfacePlane};

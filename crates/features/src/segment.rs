@@ -32,13 +32,18 @@ pub struct SegmentParams {
     /// and speckle leave on the outline and fills the notches of dropouts at depth edges, which would
     /// otherwise make false k-curvature peaks.
     pub majority_filter: bool,
-    /// Fill pixels without a measurement (depth 0) that a closing of the mask by a square of this
-    /// half-size (mm at the desk's distance) would add: dropout blobs on the hand (a saturated or
-    /// absorbing spot, a specular patch) no longer notch its outline or sever a finger, while measured
-    /// background stays background. 0 (the default) turns it off: at the suite's heavier noise the
-    /// fill also closes finger gaps that the sensor dropped (docs/FEATURES.md has the figures); for a
-    /// sensor with blob dropouts on the skin, 8 mm.
+    /// When to fill pixels without a measurement (depth 0) that a closing of the mask by a square of
+    /// half-size `fill_unknown_mm` (mm at the desk's distance) would add: dropout blobs on the hand (a
+    /// saturated or absorbing spot, a specular patch) then no longer notch its outline or sever a
+    /// finger, while measured background stays background. The fill also closes a gap between two
+    /// fingers that the sensor dropped whole, so by default ([`FillUnknown::WhenEnclosed`]) it runs
+    /// only on frames whose mask encloses dropouts (docs/FEATURES.md has the figures).
+    pub fill_unknown: FillUnknown,
+    /// Half-size of the fill's closing (mm at the desk's distance).
     pub fill_unknown_mm: f64,
+    /// [`FillUnknown::WhenEnclosed`] fills when the unknown pixels that the mask encloses (holes in
+    /// it, touching neither measured background nor the mask's box) exceed this fraction of its area.
+    pub fill_enclosed_fraction: f64,
     /// Cut a forearm that enters from the image border at the wrist.
     pub cut_forearm: bool,
     /// The wrist line lies this many palm radii from the palm's centre toward the border.
@@ -59,12 +64,29 @@ impl Default for SegmentParams {
             refit_every: 30,
             min_plane_fraction: 0.2,
             majority_filter: true,
-            fill_unknown_mm: 0.0,
+            fill_unknown: FillUnknown::WhenEnclosed,
+            fill_unknown_mm: 6.0,
+            fill_enclosed_fraction: 0.02,
             cut_forearm: true,
             wrist_of_palm_radius: 1.1,
             seed: 0x6d6c_666d,
         }
     }
+}
+
+/// When [`Segmenter::segment`] fills dropouts on the hand ([`SegmentParams::fill_unknown`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FillUnknown {
+    /// Never.
+    Never,
+    /// On frames where the mask encloses unknown pixels beyond [`SegmentParams::fill_enclosed_fraction`]
+    /// of its area. A hand's mask has no holes of its own (a ring of thumb and finger encloses
+    /// measured desk, not unknown pixels), so enclosed dropouts are blobs lost on the skin, and the
+    /// sensor that drops them inside the outline drops them across it too. Sensors that lose only
+    /// the pixels along depth edges (the outline, the gaps between fingers) enclose next to none.
+    WhenEnclosed,
+    /// On every frame.
+    Always,
 }
 
 /// A plane `normal·x = offset` in the camera frame, `normal` unit and pointing toward the camera.
@@ -137,6 +159,12 @@ pub struct Segmenter {
     /// per row, which end of its intervals is the same for all (see [`RowKind`])
     row_kinds: Vec<RowKind>,
     interval_key: Option<[u64; 9]>,
+    /// [`FillUnknown::WhenEnclosed`]: frames since the last enclosure test and since the last fill
+    frames_since_enclosure_test: usize,
+    frames_since_fill: usize,
+    /// the unknown-pixel flood of [`enclosed_unknown`]
+    flood: Vec<u8>,
+    stack: Vec<u32>,
 }
 
 /// The result of one frame.
@@ -150,6 +178,8 @@ pub struct Segmentation<'a> {
     pub pixels: &'a [u32],
     /// The typing surface, if one was found.
     pub plane: Option<SurfacePlane>,
+    /// Whether dropouts on the hand were filled ([`SegmentParams::fill_unknown`]).
+    pub filled: bool,
 }
 
 impl Segmenter {
@@ -173,6 +203,10 @@ impl Segmenter {
             high: Vec::new(),
             row_kinds: Vec::new(),
             interval_key: None,
+            frames_since_enclosure_test: usize::MAX,
+            frames_since_fill: usize::MAX,
+            flood: Vec::new(),
+            stack: Vec::new(),
         }
     }
 
@@ -311,7 +345,46 @@ impl Segmenter {
         if self.params.majority_filter {
             rect = majority_3x3(&mut self.mask, &mut self.bytes, w, h, rect);
         }
-        if self.params.fill_unknown_mm > 0.0 {
+        let fill = self.params.fill_unknown_mm > 0.0
+            && !rect.is_empty()
+            && match self.params.fill_unknown {
+                FillUnknown::Never => false,
+                FillUnknown::Always => true,
+                FillUnknown::WhenEnclosed => {
+                    // tested on every frame of a stream that filled within the last second or so, on
+                    // every eighth frame of one that did not (the test costs a tenth of the
+                    // extraction; a sensor's dropouts do not change from frame to frame)
+                    self.frames_since_enclosure_test = self.frames_since_enclosure_test.saturating_add(1);
+                    self.frames_since_fill = self.frames_since_fill.saturating_add(1);
+                    let mut fill = false;
+                    if self.frames_since_fill <= ENCLOSURE_TEST_EVERY_FRAME_AFTER_FILL
+                        || self.frames_since_enclosure_test >= ENCLOSURE_TEST_EVERY
+                    {
+                        self.frames_since_enclosure_test = 0;
+                        let (enclosed, area) =
+                            enclosed_unknown(&self.mask, depth, w, rect, &mut self.flood, &mut self.stack);
+                        fill = enclosed as f64 > self.params.fill_enclosed_fraction * area as f64;
+                        if fill {
+                            self.frames_since_fill = 0;
+                        }
+                    }
+                    fill
+                }
+            };
+        if fill {
+            // the holes first, whatever their size (a blob wider than the closing stays open to it,
+            // and a hole in the palm would move its inscribed disc onto the forearm)
+            if self.params.fill_unknown == FillUnknown::Always {
+                enclosed_unknown(&self.mask, depth, w, rect, &mut self.flood, &mut self.stack);
+            }
+            let pw = rect.width() + 2;
+            for y in 0..rect.y1 + 1 - rect.y0 {
+                for x in 0..rect.width() {
+                    if self.flood[(y + 1) * pw + x + 1] == ENCLOSED {
+                        self.mask[(rect.y0 + y) * w + rect.x0 + x] = 1;
+                    }
+                }
+            }
             // the desk's distance along the optical axis sets the pixels per mm
             let z0 = self.plane.map_or(500.0, |p| (p.offset / p.normal.z).abs()).clamp(100.0, 5000.0);
             let r = (self.params.fill_unknown_mm * camera.fx.min(camera.fy) / z0).round() as usize;
@@ -319,7 +392,7 @@ impl Segmenter {
                 fill_unknown(&mut self.mask, depth, &mut self.labels, w, h, r.min(64));
             }
         }
-        if self.params.fill_unknown_mm > 0.0 {
+        if fill {
             // the fill reaches at most its square's half-size beyond the mask
             rect = Rect::EMPTY;
             for (v, row) in self.mask.chunks_exact(w).enumerate() {
@@ -335,7 +408,13 @@ impl Segmenter {
             // the cut may leave crumbs of the arm: take the hand's component again
             (area, first, _) = self.keep_largest_component(w, rect);
         }
-        Ok(Segmentation { mask: &self.mask, area, pixels: &self.labels[first..first + area], plane: self.plane })
+        Ok(Segmentation {
+            mask: &self.mask,
+            area,
+            pixels: &self.labels[first..first + area],
+            plane: self.plane,
+            filled: fill,
+        })
     }
 
     /// The mask of the last [`Segmenter::segment`] (1 for hand pixels, 0 elsewhere, row-major).
@@ -533,13 +612,19 @@ impl Segmenter {
                     right = 0;
                 }
             }
-            // the palm candidate, in the order of a single right-to-left pass
+            // the palm candidate, in the order of a single right-to-left pass; a mask pixel without a
+            // depth (a dropout the fill or the majority filter joined) takes the nearest measured one
+            // to its right in the row (a palm full of dropouts must not lose to the arm)
+            let mut measured = 0u16;
             for x in (1..=rw).rev() {
                 let v = row[x];
                 if v == 0 {
                     continue;
                 }
-                let mm = u64::from(v) * u64::from(depth_row[x - 1].max(1));
+                if depth_row[x - 1] != 0 {
+                    measured = depth_row[x - 1];
+                }
+                let mm = u64::from(v) * u64::from(measured.max(1));
                 let (bx, by) = (x - 1, y - 1);
                 if mm > best_mm && far_from(bx as f64 - ex, by as f64 - ey, 2.0 * v as f64 / 3.0) {
                     best_mm = mm;
@@ -843,6 +928,97 @@ fn passing_depths(slope: f64, offset: f64, margin: f64, lo: u16, hi: u16, hint: 
         none
     }
 }
+
+/// The unknown pixels (depth 0, not in the mask) that `mask` encloses inside its box `rect` — their
+/// 4-connected groups touch neither a measured pixel outside the mask (8-neighbours) nor the box's
+/// border — and the mask's area there. `flood` holds the box with a frame of one pixel around it
+/// (row-major, `rect.width() + 2` wide) and marks them [`ENCLOSED`]; `stack` is scratch.
+fn enclosed_unknown(
+    mask: &[u8],
+    depth: &[u16],
+    w: usize,
+    rect: Rect,
+    flood: &mut Vec<u8>,
+    stack: &mut Vec<u32>,
+) -> (usize, usize) {
+    if rect.is_empty() {
+        return (0, 0);
+    }
+    let (bw, bh) = (rect.width(), rect.y1 + 1 - rect.y0);
+    let pw = bw + 2;
+    // the frame counts as open ground, as measured background does
+    flood.clear();
+    flood.resize(pw * (bh + 2), OPEN);
+    let (mut area, mut unknown) = (0usize, 0usize);
+    for y in 0..bh {
+        let start = (rect.y0 + y) * w + rect.x0;
+        let (m, d) = (&mask[start..start + bw], &depth[start..start + bw]);
+        let out = &mut flood[(y + 1) * pw + 1..(y + 1) * pw + 1 + bw];
+        // counted per row in u32 (vectorises)
+        let (mut a, mut u) = (0u32, 0u32);
+        for ((o, m), d) in out.iter_mut().zip(m).zip(d) {
+            let is_mask = u8::from(*m != 0);
+            let is_unknown = (1 - is_mask) & u8::from(*d == 0);
+            // mask 0, unknown UNKNOWN, measured background OPEN
+            *o = is_unknown * UNKNOWN + (1 - is_mask) * (1 - is_unknown) * OPEN;
+            a += u32::from(is_mask);
+            u += u32::from(is_unknown);
+        }
+        area += a as usize;
+        unknown += u as usize;
+    }
+    if unknown == 0 {
+        return (0, area);
+    }
+    let pw_i = pw as isize;
+    let around: [isize; 8] = [1, -1, pw_i, -pw_i, pw_i + 1, pw_i - 1, -pw_i + 1, -pw_i - 1];
+    let mut enclosed = 0;
+    for start in pw..flood.len() - pw {
+        if flood[start] != UNKNOWN {
+            continue;
+        }
+        let mut open = false;
+        flood[start] = FLOODED;
+        stack.clear();
+        stack.push(start as u32);
+        let mut next = 0;
+        // the group stays in `stack` (a queue read from `next`) to be marked afterwards
+        while next < stack.len() {
+            let k = stack[next] as usize;
+            next += 1;
+            for (j, off) in around.iter().enumerate() {
+                let q = (k as isize + off) as usize;
+                let v = flood[q];
+                open |= v == OPEN;
+                if v == UNKNOWN && j < 4 {
+                    flood[q] = FLOODED;
+                    stack.push(q as u32);
+                }
+            }
+        }
+        if !open {
+            enclosed += stack.len();
+            for &k in stack.iter() {
+                flood[k as usize] = ENCLOSED;
+            }
+        }
+    }
+    (enclosed, area)
+}
+
+/// [`FillUnknown::WhenEnclosed`] tests a stream that has not filled for a while every this many
+/// frames, and one that filled within this many frames every frame.
+const ENCLOSURE_TEST_EVERY: usize = 8;
+const ENCLOSURE_TEST_EVERY_FRAME_AFTER_FILL: usize = 30;
+
+/// Marks of [`enclosed_unknown`]'s `flood`: not yet flooded, measured background or the frame,
+/// flooded.
+const UNKNOWN: u8 = 1;
+const OPEN: u8 = 2;
+const FLOODED: u8 = 4;
+
+/// [`enclosed_unknown`]'s mark of an enclosed pixel in `flood`.
+const ENCLOSED: u8 = 3;
 
 /// The 8 neighbours, clockwise in image coordinates (y down) starting east.
 pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];

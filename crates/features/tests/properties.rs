@@ -291,3 +291,60 @@ proptest! {
         let _ = mlfm_features::parse_camera_json(&String::from_utf8_lossy(&bytes));
     }
 }
+
+/// The dropout fill's default ([`mlfm_features::FillUnknown::WhenEnclosed`]) on a flat desk 500 mm
+/// away with a 30 mm high "hand" (a palm and two fingers, VGA): blobs of unknown pixels on the palm
+/// (holes in the mask) make the frame filled, and a notch blob on the outline is closed with them; a
+/// gap between the two fingers that the sensor dropped whole (open to the desk at the tips) is not
+/// filled on a frame without enclosed dropouts, and `Never` leaves the blobs alone.
+#[test]
+fn dropouts_are_filled_only_where_the_mask_encloses_them() {
+    use mlfm_features::FillUnknown;
+    let camera = PinholeCamera::vga();
+    let (w, h) = (camera.width, camera.height);
+    let palm = |x: usize, y: usize| (260..380).contains(&x) && (240..340).contains(&y);
+    // fingers 14 px wide, 2 px apart, from the palm's top edge up to row 160
+    let finger = |x: usize, y: usize| (160..240).contains(&y) && ((290..304).contains(&x) || (306..320).contains(&x));
+    let gap = |x: usize, y: usize| (160..240).contains(&y) && (304..306).contains(&x);
+    let blob =
+        |x: usize, y: usize, cx: f64, cy: f64, r: f64| (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) <= r * r;
+    let frame = |blobs: bool| -> Vec<u16> {
+        let mut d = vec![500u16; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                if palm(x, y) || finger(x, y) {
+                    d[y * w + x] = 470;
+                }
+                if gap(x, y) {
+                    d[y * w + x] = 0;
+                }
+                // blobs on the palm (and one biting into its right edge) lost by the sensor
+                let inside = [(300.0, 280.0), (330.0, 300.0), (350.0, 260.0), (290.0, 320.0)];
+                if blobs && (inside.iter().any(|&(cx, cy)| blob(x, y, cx, cy, 6.0)) || blob(x, y, 380.0, 290.0, 6.0)) {
+                    d[y * w + x] = 0;
+                }
+            }
+        }
+        d
+    };
+    let count = |mask: &[u8], test: &dyn Fn(usize, usize) -> bool| {
+        (0..w * h).filter(|&i| mask[i] != 0 && test(i % w, i / w)).count()
+    };
+    // blobs: filled, the mask without holes on the palm, the notch closed
+    let mut seg = Segmenter::new(SegmentParams::default());
+    let s = seg.segment(&frame(true), &camera).unwrap_or_else(|e| panic!("{e}"));
+    assert!(s.filled);
+    assert_eq!(count(s.mask, &|x, y| blob(x, y, 300.0, 280.0, 5.0) || blob(x, y, 330.0, 300.0, 5.0)), 2 * 81);
+    assert!(count(s.mask, &|x, y| blob(x, y, 377.0, 290.0, 2.0)) > 0, "the notch at the outline is closed");
+    // no blobs: not filled, the gap between the fingers stays out of the mask
+    let mut seg = Segmenter::new(SegmentParams::default());
+    let s = seg.segment(&frame(false), &camera).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!s.filled);
+    // (the majority filter closes the gap's last row at the palm, as it does any 1–2 px notch)
+    assert_eq!(count(s.mask, &|x, y| gap(x, y) && y < 238), 0);
+    // never: the blobs stay holes
+    let mut seg = Segmenter::new(SegmentParams { fill_unknown: FillUnknown::Never, ..SegmentParams::default() });
+    let s = seg.segment(&frame(true), &camera).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!s.filled);
+    assert_eq!(count(s.mask, &|x, y| blob(x, y, 300.0, 280.0, 5.0)), 0);
+}

@@ -3,7 +3,7 @@
 //! cut by a whole-image chamfer transform, the component again — the straightforward forms of what
 //! `Segmenter` does with interval maps, boxes and run labelling. The masks must be equal, bit for bit.
 
-use mlfm_features::{SegmentParams, Segmenter, SurfacePlane};
+use mlfm_features::{FillUnknown, SegmentParams, Segmenter, SurfacePlane};
 use mlfm_kinematics::PinholeCamera;
 use proptest::prelude::*;
 
@@ -126,10 +126,15 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
     let (mut best, mut best_mm) = ((0u32, 0usize), 0.0f64);
     let (ex, ey) = (bx / nb as f64, by / nb as f64);
     for y in (0..h).rev() {
+        // the nearest measured depth of a mask pixel to the right in the row
+        let mut measured = 0u16;
         for x in (0..w).rev() {
             let i = y * w + x;
             if d[i] == 0 {
                 continue;
+            }
+            if depth[i] != 0 {
+                measured = depth[i];
             }
             let mut v = d[i];
             if x + 1 == w || y + 1 == h {
@@ -148,7 +153,7 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
                 }
             }
             d[i] = v;
-            let mm = v as f64 * depth[i].max(1) as f64;
+            let mm = v as f64 * measured.max(1) as f64;
             if mm > best_mm && (x as f64 - ex).hypot(y as f64 - ey) > 2.0 * v as f64 / 3.0 {
                 best_mm = mm;
                 best = (v, i);
@@ -242,7 +247,8 @@ proptest! {
         frames in 1usize..4,
     ) {
         let (depth, camera) = scene(w, h, &blobs, arm, &noise, &drop);
-        let params = SegmentParams { majority_filter, cut_forearm, ..SegmentParams::default() };
+        // (the dropout fill has no reference here: tests/properties.rs covers it)
+        let params = SegmentParams { majority_filter, cut_forearm, fill_unknown: FillUnknown::Never, ..SegmentParams::default() };
         let mut segmenter = Segmenter::new(params.clone());
         // a few frames in a row: the maps and boxes kept between frames must not leak
         for _ in 0..frames {

@@ -76,6 +76,10 @@ pub struct TrackerParams {
     pub velocity_damping: f64,
     /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
     pub lost_error_mm: f64,
+    /// A re-initialisation replaces a suspicious tracked pose only if its data-to-model distance
+    /// (without the fingertip term) is at most this much (mm) above the tracked pose's: a restart
+    /// that explains more fingertips but fits the depth worse has explained false tips.
+    pub restart_depth_margin_mm: f64,
     /// Fewer hand pixels than this: no hand in the frame.
     pub min_hand_pixels: usize,
     /// The ellipsoid level matches the whole hand outline (except where it touches the image border)
@@ -96,6 +100,7 @@ impl Default for TrackerParams {
             free_below_mm: 5.0,
             prior: [1.0, 0.0, 2.0],
             lost_error_mm: 8.0,
+            restart_depth_margin_mm: 1.0,
             velocity_damping: 0.5,
             suspicious_ratio: 2.5,
             min_hand_pixels: 1500,
@@ -893,7 +898,13 @@ impl Tracker {
                     let mut moved = prev;
                     moved.set_translation(prev.translation() + centroid(&features.samples) - self.previous_centroid);
                     let (p2, e2, t2) = self.initialise_from(&features, &[moved], &mut ms);
-                    if e2 < error {
+                    // a restart that explains more fingertips but fits the depth clearly worse than the
+                    // tracked pose has explained false tips (a notched outline), not found the hand
+                    let depth_fit =
+                        |pose: &HandPose, score: f64| score - 2.0 * self.unexplained_tips(pose, &features) as f64;
+                    let fits_depth =
+                        depth_fit(&p2, e2) <= depth_fit(&pose, error) + self.params.restart_depth_margin_mm;
+                    if e2 < error && fits_depth {
                         let status =
                             if e2 > self.params.lost_error_mm { FrameStatus::Lost } else { FrameStatus::Recovered };
                         (p2, e2, status, t2)

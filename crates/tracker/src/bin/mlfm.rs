@@ -65,10 +65,11 @@ enum Command {
         /// threads slow each other down — docs/TRACKER.md).
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        /// Fill dropout blobs on the hand up to about this size (mm; 0: off), for sensors that lose
-        /// patches of skin (docs/FEATURES.md, segmentation).
-        #[arg(long, default_value_t = 0.0)]
-        fill_dropouts_mm: f64,
+        /// Fill dropout blobs on the hand up to about this size (mm) on every frame; 0: never. Without
+        /// it, frames whose hand mask encloses dropouts are filled at 6 mm (docs/FEATURES.md,
+        /// segmentation).
+        #[arg(long)]
+        fill_dropouts_mm: Option<f64>,
     },
     /// Evaluate a tracking output folder against the sequence's ground truth.
     Eval {
@@ -124,9 +125,10 @@ enum Command {
         /// Print the features as JSON.
         #[arg(long)]
         json: bool,
-        /// Fill dropout blobs on the hand up to about this size (mm; 0: off).
-        #[arg(long, default_value_t = 0.0)]
-        fill_dropouts_mm: f64,
+        /// Fill dropout blobs on the hand up to about this size (mm); 0: never; without it, when the
+        /// hand's mask encloses dropouts (as `track`).
+        #[arg(long)]
+        fill_dropouts_mm: Option<f64>,
     },
 }
 
@@ -150,7 +152,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Track { seq, out, hand, hand_length, overlay, no_timings, threads, fill_dropouts_mm } => {
             anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
             let mut options = TrackOptions { timings: !no_timings, threads, ..TrackOptions::default() };
-            options.params.features.segment.fill_unknown_mm = fill_parameter(fill_dropouts_mm)?;
+            fill_parameter(fill_dropouts_mm)?.apply(&mut options.params.features.segment);
             track(&seq, &out, &hand, hand_length, overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
@@ -314,12 +316,12 @@ fn draw_features(depth: &[u16], camera: &PinholeCamera, f: &Features) -> image::
 }
 
 /// `mlfm features`: one frame's features, drawn and/or printed.
-fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: bool, fill_mm: f64) -> Result<()> {
+fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: bool, fill: Fill) -> Result<()> {
     let camera = read_camera_json(camera_path)?;
     let depth = read_depth_png(depth_path, &camera)?;
     let t = Instant::now();
     let mut params = FeatureParams::default();
-    params.segment.fill_unknown_mm = fill_mm;
+    fill.apply(&mut params.segment);
     let f = FeatureExtractor::new(params).extract(&depth, &camera)?;
     let ms = t.elapsed().as_secs_f64() * 1e3;
     if let Some(path) = out {
@@ -333,6 +335,7 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
             .collect();
         let value = serde_json::json!({
             "mask_area": f.mask_area,
+            "filled_dropouts": f.filled_dropouts,
             "plane": f.plane.map(|p| serde_json::json!({"normal": p.normal.to_array(), "offset_mm": p.offset, "inlier_fraction": p.inlier_fraction})),
             "k": f.k,
             "contour_length": f.contour.len(),
@@ -357,13 +360,32 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
     Ok(())
 }
 
-/// `mlfm track`.
-/// `--fill-dropouts-mm`, checked.
-fn fill_parameter(mm: f64) -> Result<f64> {
-    anyhow::ensure!(mm.is_finite() && (0.0..=50.0).contains(&mm), "--fill-dropouts-mm must be 0..50, got {mm}");
-    Ok(mm)
+/// `--fill-dropouts-mm`: absent, the segmentation's own choice (when the mask encloses dropouts);
+/// 0, never; otherwise always, at that size.
+struct Fill(Option<f64>);
+
+impl Fill {
+    fn apply(&self, params: &mut mlfm_features::SegmentParams) {
+        match self.0 {
+            None => {}
+            Some(0.0) => params.fill_unknown = mlfm_features::FillUnknown::Never,
+            Some(mm) => {
+                params.fill_unknown = mlfm_features::FillUnknown::Always;
+                params.fill_unknown_mm = mm;
+            }
+        }
+    }
 }
 
+/// `--fill-dropouts-mm`, checked.
+fn fill_parameter(mm: Option<f64>) -> Result<Fill> {
+    if let Some(mm) = mm {
+        anyhow::ensure!(mm.is_finite() && (0.0..=50.0).contains(&mm), "--fill-dropouts-mm must be 0..50, got {mm}");
+    }
+    Ok(Fill(mm))
+}
+
+/// `mlfm track`.
 fn track(
     seq: &Path,
     out: &Path,
