@@ -45,6 +45,22 @@ pub struct DecodeParams {
     pub z_range: (f64, f64),
     /// Neighbouring edges further apart in depth are not interpolated between (mm).
     pub max_step_mm: f64,
+    /// How runs get their stripe identities.
+    pub identity: Identity,
+}
+
+/// How [`decode`] identifies the stripes of a row's colour runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Identity {
+    /// Votes of the pattern's unique windows, short groups by depth (module documentation).
+    Windows,
+    /// Zhang, Curless & Seitz's multi-pass dynamic programming (3DPVT 2002), in the discrete form
+    /// of a classified capture: the row's runs aligned to the pattern's stripes in order, a run
+    /// matching a stripe of its colour, each match that continues a chain of adjacent runs on
+    /// consecutive stripes scoring +1 and each chain's start −0.5; the best monotonic alignment, then
+    /// again on the runs left over (a surface out of order: a finger before the desk), three passes.
+    /// For comparison (docs/RANGING.md); not the default.
+    MultiPassDp,
 }
 
 impl Default for DecodeParams {
@@ -56,6 +72,7 @@ impl Default for DecodeParams {
             window: 4,
             z_range: (150.0, 2000.0),
             max_step_mm: 15.0,
+            identity: Identity::Windows,
         }
     }
 }
@@ -327,6 +344,11 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
                 runs.push(Run { start, end: x, color: c, index: None });
             }
         }
+        if params.identity == Identity::MultiPassDp {
+            multi_pass_dp(&codes, &mut runs);
+            rows.push(runs);
+            continue;
+        }
         // votes: run k at position j of a window starting at stripe i is stripe i + j
         votes.clear();
         votes.resize(runs.len(), Votes::default());
@@ -486,6 +508,83 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     }
     remove_row_streaks(&mut out, w, h, params.max_step_mm);
     out
+}
+
+/// [`Identity::MultiPassDp`]: stripe identities of a row's runs by ordered alignment to the pattern.
+fn multi_pass_dp(codes: &[u8], runs: &mut [Run]) {
+    let big = codes.len();
+    let mut left: Vec<usize> = (0..runs.len()).collect();
+    // score[k][i]: the best alignment of runs left[..=k] with run k on stripe i; from[k][i] where it
+    // came from (none: a chain's start after the best alignment of everything before)
+    let mut score = Vec::new();
+    let mut from: Vec<Option<(usize, usize)>> = Vec::new();
+    let mut best_before = Vec::new();
+    for _pass in 0..3 {
+        let m = left.len();
+        if m < 2 {
+            break;
+        }
+        const NONE: f64 = f64::NEG_INFINITY;
+        score.clear();
+        score.resize(m * big, NONE);
+        from.clear();
+        from.resize(m * big, None);
+        // best_before[k][i]: the best score with runs < k on stripes < i, and where (prefix maximum)
+        best_before.clear();
+        best_before.resize((m + 1) * (big + 1), (0.0f64, None::<(usize, usize)>));
+        for k in 0..m {
+            let r = runs[left[k]];
+            for i in 0..big {
+                if codes[i] != r.color {
+                    continue;
+                }
+                // a chain's start: after the best of everything before, minus its cost
+                let (b, at) = best_before[k * (big + 1) + i];
+                let mut s = b - 0.5;
+                let mut f = at;
+                // or a continuation: the previous run, adjacent, on the previous stripe
+                if k > 0 && i > 0 {
+                    let prev = runs[left[k - 1]];
+                    let c = score[(k - 1) * big + i - 1];
+                    if prev.end + 3 >= r.start && c > NONE && c + 1.0 > s {
+                        s = c + 1.0;
+                        f = Some((k - 1, i - 1));
+                    }
+                }
+                score[k * big + i] = s;
+                from[k * big + i] = f;
+            }
+            // the prefix maxima for row k + 1
+            for i in 0..big {
+                let here = (score[k * big + i], Some((k, i)));
+                let up = best_before[k * (big + 1) + i + 1];
+                let left_cell = best_before[(k + 1) * (big + 1) + i];
+                let mut best = if up.0 >= left_cell.0 { up } else { left_cell };
+                if here.0 > best.0 {
+                    best = here;
+                }
+                best_before[(k + 1) * (big + 1) + i + 1] = best;
+            }
+        }
+        // back from the best end
+        let (total, mut at) = best_before[m * (big + 1) + big];
+        if total <= 0.0 {
+            break;
+        }
+        let mut matched = vec![false; m];
+        while let Some((k, i)) = at {
+            // a run is identified when its chain holds another run (lone matches are chance)
+            let f = from[k * big + i];
+            let continues = f.is_some_and(|(pk, pi)| pk + 1 == k && pi + 1 == i);
+            let continued = matched.get(k + 1).copied().unwrap_or(false) && runs[left[k + 1]].index == Some(i + 1);
+            if continues || continued {
+                runs[left[k]].index = Some(i);
+                matched[k] = true;
+            }
+            at = f;
+        }
+        left = left.into_iter().zip(&matched).filter(|(_, m)| !**m).map(|(k, _)| k).collect();
+    }
 }
 
 /// A wrong stripe identity (a window read across an occlusion, a propagation from another surface)

@@ -178,8 +178,11 @@ proptest! {
                 "projector_from_camera": {{"rotation_vector": [0, 0.2, 0], "translation_mm": [-120, 0, 10]}},
                 "pattern": {GENERATED}}}"#
         )).unwrap();
-        let decoded = mlfm_ranging::decode(&rig, &pixels, &mlfm_ranging::DecodeParams::default()).unwrap();
-        prop_assert!(decoded.depth.iter().all(|z| z.is_finite() && *z >= 0.0));
+        for identity in [mlfm_ranging::Identity::Windows, mlfm_ranging::Identity::MultiPassDp] {
+            let params = mlfm_ranging::DecodeParams { identity, ..Default::default() };
+            let decoded = mlfm_ranging::decode(&rig, &pixels, &params).unwrap();
+            prop_assert!(decoded.depth.iter().all(|z| z.is_finite() && *z >= 0.0));
+        }
     }
 }
 
@@ -207,6 +210,15 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     assert!(hand.seen > 10_000, "{hand:?}");
     assert!(hand.coverage() >= 0.74 && hand.mean_mm.abs() <= 0.2 && hand.std_mm <= 1.0, "{hand:?}");
     assert!(hand.gross_fraction() <= 0.015, "{hand:?}");
+    // Zhang et al.'s multi-pass dynamic programming instead of the window votes: more of the hand
+    // (82.5 % measured), no more gross errors, the desk alike
+    let params = DecodeParams { identity: mlfm_ranging::Identity::MultiPassDp, ..DecodeParams::default() };
+    let dp = decode(&rig, &capture.rgb, &params).unwrap();
+    let dp_hand = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
+    let dp_desk = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
+    println!("multi-pass DP: hand {dp_hand:?}\ndesk {dp_desk:?}");
+    assert!(dp_hand.coverage() >= hand.coverage() + 0.02 && dp_hand.gross_fraction() <= 0.015, "{dp_hand:?}");
+    assert!(dp_desk.coverage() >= 0.95 && dp_desk.gross_fraction() <= 0.005, "{dp_desk:?}");
 }
 
 /// The ball-and-wall scene of [`simulated_capture_is_consistent`] through `rig`, with `params`.

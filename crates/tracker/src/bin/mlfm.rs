@@ -98,6 +98,11 @@ enum Command {
         /// The depth PNG to write, or for a sequence the output sequence folder (may be the same).
         #[arg(long)]
         out: PathBuf,
+        /// How stripes are identified: `windows` (the pattern's unique windows; fast) or
+        /// `multi-pass-dp` (Zhang et al.'s ordered alignment; more of a hand, four times the time:
+        /// docs/RANGING.md).
+        #[arg(long, value_enum, default_value_t = IdentityArg::Windows)]
+        identity: IdentityArg,
     },
     /// Calibrate a rig's colour crosstalk from a capture of its pattern on a plain matte surface (a
     /// wall, a sheet of paper filling much of the image; 8-bit RGB PNG or JPEG) and write the rig with
@@ -132,6 +137,13 @@ enum Command {
     },
 }
 
+/// `mlfm range --identity`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum IdentityArg {
+    Windows,
+    MultiPassDp,
+}
+
 /// Errors end the program with one line naming the file and what is wrong, and exit code 1.
 fn main() -> std::process::ExitCode {
     match run(Cli::parse()) {
@@ -157,7 +169,13 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::EvalFeatures { seq } => eval_features(&seq),
-        Command::Range { capture, rig, out } => range(&capture, &rig, &out),
+        Command::Range { capture, rig, out, identity } => {
+            let identity = match identity {
+                IdentityArg::Windows => mlfm_ranging::Identity::Windows,
+                IdentityArg::MultiPassDp => mlfm_ranging::Identity::MultiPassDp,
+            };
+            range(&capture, &rig, &out, &mlfm_ranging::DecodeParams { identity, ..Default::default() })
+        }
         Command::CalibrateColors { capture, rig, out } => calibrate_colors(&capture, &rig, &out),
     }
 }
@@ -506,13 +524,13 @@ fn eval(seq: &Path, dir: &Path) -> Result<()> {
 }
 
 /// `mlfm range`: one capture to one depth frame.
-fn range(capture: &Path, rig_path: &Path, out: &Path) -> Result<()> {
+fn range(capture: &Path, rig_path: &Path, out: &Path, params: &mlfm_ranging::DecodeParams) -> Result<()> {
     let rig = mlfm_ranging::Rig::read(rig_path)?;
     if capture.is_dir() {
-        return range_sequence(capture, &rig, rig_path, out);
+        return range_sequence(capture, &rig, rig_path, out, params);
     }
     let t = Instant::now();
-    let depth = decode_capture(capture, &rig, rig_path)?;
+    let depth = decode_capture(capture, &rig, rig_path, params)?;
     mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
     let known = depth.iter().filter(|z| **z > 0).count();
     out!(
@@ -573,16 +591,27 @@ fn read_capture(capture: &Path, rig: &mlfm_ranging::Rig) -> Result<Vec<[u8; 3]>>
 }
 
 /// One capture decoded to u16 mm on the rig camera's own (distorted) pixels.
-fn decode_capture(capture: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path) -> Result<Vec<u16>> {
+fn decode_capture(
+    capture: &Path,
+    rig: &mlfm_ranging::Rig,
+    rig_path: &Path,
+    params: &mlfm_ranging::DecodeParams,
+) -> Result<Vec<u16>> {
     let pixels = read_capture(capture, rig)?;
-    let decoded = mlfm_ranging::decode(rig, &pixels, &mlfm_ranging::DecodeParams::default())
-        .map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
+    let decoded =
+        mlfm_ranging::decode(rig, &pixels, params).map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
     Ok(decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect())
 }
 
 /// `mlfm range SEQ --rig RIG --out OUT`: color/ → OUT/depth/ + OUT/camera.json. A frame that cannot
 /// be decoded is reported and skipped; the others are written; the exit status says whether any was.
-fn range_sequence(seq: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path, out: &Path) -> Result<()> {
+fn range_sequence(
+    seq: &Path,
+    rig: &mlfm_ranging::Rig,
+    rig_path: &Path,
+    out: &Path,
+    params: &mlfm_ranging::DecodeParams,
+) -> Result<()> {
     let color = seq.join("color");
     let entries =
         std::fs::read_dir(&color).with_context(|| format!("{}: cannot list the captures", color.display()))?;
@@ -628,7 +657,7 @@ fn range_sequence(seq: &Path, rig: &mlfm_ranging::Rig, rig_path: &Path, out: &Pa
     let t = Instant::now();
     let (mut written, mut skipped) = (0usize, Vec::new());
     for (n, path) in &frames {
-        match decode_capture(path, rig, rig_path) {
+        match decode_capture(path, rig, rig_path, params) {
             Ok(depth) => {
                 let depth = match &source {
                     Some(source) => source.iter().map(|s| s.map_or(0, |s| depth[s])).collect(),
