@@ -1011,14 +1011,12 @@ fn enclosed_unknown(
 const ENCLOSURE_TEST_EVERY: usize = 8;
 const ENCLOSURE_TEST_EVERY_FRAME_AFTER_FILL: usize = 30;
 
-/// Marks of [`enclosed_unknown`]'s `flood`: not yet flooded, measured background or the frame,
-/// flooded.
+/// Marks of [`enclosed_unknown`]'s `flood` (0 is a mask pixel): not yet flooded, measured background
+/// or the frame, enclosed, flooded.
 const UNKNOWN: u8 = 1;
 const OPEN: u8 = 2;
-const FLOODED: u8 = 4;
-
-/// [`enclosed_unknown`]'s mark of an enclosed pixel in `flood`.
 const ENCLOSED: u8 = 3;
+const FLOODED: u8 = 4;
 
 /// The 8 neighbours, clockwise in image coordinates (y down) starting east.
 pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];

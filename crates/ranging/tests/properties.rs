@@ -108,10 +108,8 @@ fn stripes_and_edges_agree() {
 /// to, the ball casts a shadow on the wall, and the stripes show in the image.
 #[test]
 fn simulated_capture_is_consistent() {
-    use glam::{DAffine3, DVec2};
-    use mlfm_kinematics::Segment;
-    use mlfm_models::{EllipsoidSpec, Plane, PosedEllipsoid, PosedEllipsoids, Scene};
-    use mlfm_ranging::{CaptureParams, simulate};
+    use glam::DVec2;
+    use mlfm_ranging::CaptureParams;
     let rig = Rig::parse_json(
         r#"{"camera": {"width": 320, "height": 240, "fx": 300, "fy": 300, "cx": 159.5, "cy": 119.5},
             "projector": {"width": 1024, "height": 768, "fx": 1400, "fy": 1400, "cx": 511.5, "cy": 383.5},
@@ -120,13 +118,7 @@ fn simulated_capture_is_consistent() {
                         "de_bruijn": {"colors": 5, "window": 3}}}"#,
     )
     .unwrap();
-    let spec = EllipsoidSpec { segment: Segment::Palm, center: DVec3::ZERO, radii: DVec3::splat(40.0) };
-    let camera_from_unit = DAffine3::from_translation(DVec3::new(0.0, 0.0, 420.0)) * spec.segment_from_unit();
-    let ball = PosedEllipsoid { spec, camera_from_unit, unit_from_camera: camera_from_unit.inverse() };
-    let scene = Scene::default()
-        .with_ellipsoids(PosedEllipsoids { items: vec![ball] })
-        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::NEG_Z));
-    let capture = simulate(&rig, &scene, &CaptureParams::default());
+    let capture = ball_and_wall(&rig, &CaptureParams::default());
     let (mut lit, mut shadow) = (0, 0);
     for y in 0..240 {
         for x in 0..320 {
