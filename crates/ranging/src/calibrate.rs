@@ -355,12 +355,9 @@ fn fit_means(sums: &[(DVec3, usize); 8]) -> Result<(DMat3, DVec3, f64, usize), S
     let scale = a.col(3).w.max(1.0);
     let (m, b) = if a.determinant().abs() > 1e-9 * scale.powi(4) {
         let inv = a.inverse();
+        // per camera channel k, its row of M and its ambient
         let rows = rhs.map(|r| inv * r);
-        let m = DMat3::from_cols(
-            DVec3::new(rows[0].x, rows[1].x, rows[2].x),
-            DVec3::new(rows[0].y, rows[1].y, rows[2].y),
-            DVec3::new(rows[0].z, rows[1].z, rows[2].z),
-        );
+        let m = DMat3::from_cols(rows[0].truncate(), rows[1].truncate(), rows[2].truncate()).transpose();
         (m, DVec3::new(rows[0].w, rows[1].w, rows[2].w))
     } else {
         // no ambient: A₃ = Σ n c cᵀ
@@ -380,12 +377,7 @@ fn fit_means(sums: &[(DVec3, usize); 8]) -> Result<(DMat3, DVec3, f64, usize), S
         }
         let inv = a3.inverse();
         let rows = r3.map(|r| inv * r);
-        let m = DMat3::from_cols(
-            DVec3::new(rows[0].x, rows[1].x, rows[2].x),
-            DVec3::new(rows[0].y, rows[1].y, rows[2].y),
-            DVec3::new(rows[0].z, rows[1].z, rows[2].z),
-        );
-        (m, DVec3::ZERO)
+        (DMat3::from_cols(rows[0], rows[1], rows[2]).transpose(), DVec3::ZERO)
     };
     let diagonal = (m.x_axis.x + m.y_axis.y + m.z_axis.z) / 3.0;
     let det_scale = m.x_axis.length() * m.y_axis.length() * m.z_axis.length();
