@@ -18,7 +18,17 @@
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
 //! - the key is the cell under the fingertip projected onto the plane, at the lower of the contact
 //!   frame and the next (a fingertip still coming down is not yet over its key); the event carries
-//!   the contact frame and is reported one frame later.
+//!   the contact frame and is reported one frame later;
+//! - each finger's *contact level* is learnt from its own presses: a tracked fingertip sits a few
+//!   millimetres above or below the true one, the same for a finger over many frames (a model
+//!   finger a little shorter, thicker or thinner than the hand's), so a press of a finger whose tip
+//!   is tracked 6 mm high bottoms out at +6 mm, not at 0. The lowest height of every detected press
+//!   (until the finger lifts again) is kept; the finger's level is the median of its last
+//!   `contact_samples` such heights together with `contact_prior` samples at 0 mm, clamped to
+//!   ±`max_contact_offset_mm`, and `touch_mm` and `release_mm` count from that level. Only detected
+//!   presses teach it, so a finger that merely hovers never lowers its own threshold to its hover
+//!   height; the price is that a finger tracked more than `touch_mm` high from its first press on is
+//!   never found, nothing ever teaching it.
 
 use glam::DVec3;
 use mlfm_kinematics::Finger;
@@ -161,6 +171,12 @@ pub struct DetectorParams {
     pub simultaneous_ratio: f64,
     /// Least frames between two presses of one finger.
     pub min_interval_frames: usize,
+    /// How many of a finger's last presses set its contact level (0: the level stays at the plane).
+    pub contact_samples: usize,
+    /// Samples at 0 mm added to a finger's presses when taking the median (the prior).
+    pub contact_prior: usize,
+    /// The contact level stays within this distance of the plane (mm).
+    pub max_contact_offset_mm: f64,
 }
 
 impl Default for DetectorParams {
@@ -173,6 +189,9 @@ impl Default for DetectorParams {
             descent_frames: 6,
             simultaneous_ratio: 0.8,
             min_interval_frames: 3,
+            contact_samples: 6,
+            contact_prior: 1,
+            max_contact_offset_mm: 8.0,
         }
     }
 }
@@ -200,6 +219,10 @@ pub struct KeyDetector {
     lost_frames: usize,
     pending: [Option<(usize, DVec3, f64)>; 5],
     lowest: [f64; 5],
+    /// The lowest height since the last press, while the finger has not lifted from it.
+    bottom: [Option<f64>; 5],
+    /// The lowest heights of the last presses (newest last).
+    contacts: [Vec<f64>; 5],
 }
 
 impl KeyDetector {
@@ -215,6 +238,35 @@ impl KeyDetector {
             lost_frames: 0,
             pending: [None; 5],
             lowest: [f64::INFINITY; 5],
+            bottom: [None; 5],
+            contacts: Default::default(),
+        }
+    }
+
+    /// A finger's contact level (mm over the plane; see the module documentation).
+    pub fn contact_level(&self, finger: Finger) -> f64 {
+        let p = &self.params;
+        let mut levels: Vec<f64> = self.contacts[finger.index()].clone();
+        if levels.is_empty() {
+            return 0.0;
+        }
+        levels.extend(std::iter::repeat_n(0.0, p.contact_prior));
+        levels.sort_by(|a, b| a.total_cmp(b));
+        let n = levels.len();
+        let median = if n % 2 == 1 { levels[n / 2] } else { 0.5 * (levels[n / 2 - 1] + levels[n / 2]) };
+        let bound = p.max_contact_offset_mm.abs();
+        if bound.is_finite() { median.clamp(-bound, bound) } else { median }
+    }
+
+    /// Closes the bottom of finger `f`'s last press into its contact samples.
+    fn close_bottom(&mut self, f: usize) {
+        if let Some(b) = self.bottom[f].take() {
+            let samples = &mut self.contacts[f];
+            samples.push(b);
+            let keep = self.params.contact_samples;
+            if samples.len() > keep {
+                samples.drain(..samples.len() - keep);
+            }
         }
     }
 
@@ -266,15 +318,29 @@ impl KeyDetector {
             descents[f] = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
             falling[f] = hist.len() < 2 || h < hist[hist.len() - 2];
         }
+        let levels: [f64; 5] = std::array::from_fn(|f| self.contact_level(Finger::ALL[f]));
+        let (rearm_mm, release_mm) = (p.rearm_mm, p.release_mm);
+        for (f, tip) in tips.iter().enumerate() {
+            let h = self.keyboard.height(*tip);
+            // the bottom of the last press, until the finger lifts from it
+            if let Some(b) = self.bottom[f] {
+                if h > b + rearm_mm || h > levels[f] + release_mm {
+                    self.close_bottom(f);
+                } else {
+                    self.bottom[f] = Some(b.min(h));
+                }
+            }
+        }
+        let p = self.params.clone();
         for (f, tip) in tips.iter().enumerate() {
             let h = self.keyboard.height(*tip);
             // re-armed above the release height, or having risen `rearm_mm` from its lowest since the
             // last press (a tracked fingertip's height can be biased by millimetres)
-            if h > p.release_mm || h > self.lowest[f] + p.rearm_mm {
+            if h > levels[f] + p.release_mm || h > self.lowest[f] + p.rearm_mm {
                 self.armed[f] = true;
             }
             self.lowest[f] = self.lowest[f].min(h);
-            if self.armed[f] && falling[f] && h < p.touch_mm {
+            if self.armed[f] && falling[f] && h < levels[f] + p.touch_mm {
                 // the finger's own descent: what the other fingers (the hand) did not do with it
                 let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
                 others.sort_by(|a, b| a.total_cmp(b));
@@ -303,7 +369,12 @@ impl KeyDetector {
             self.last_press[f] = Some(frame);
             self.last_descent[f] = descent;
             self.lowest[f] = f64::INFINITY;
-            self.pending[f] = Some((frame, tips[f], self.keyboard.height(tips[f])));
+            let height = self.keyboard.height(tips[f]);
+            self.close_bottom(f);
+            if height.is_finite() {
+                self.bottom[f] = Some(height);
+            }
+            self.pending[f] = Some((frame, tips[f], height));
         }
         presses
     }

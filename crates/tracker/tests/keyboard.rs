@@ -84,3 +84,39 @@ proptest! {
         prop_assert!(d.push(0, Some(&[DVec3::NAN; 5])).is_empty());
     }
 }
+
+proptest! {
+    /// A finger whose tracked tip sits `bias` mm above or below the true one: once its first press
+    /// bottoms out under the touch height, later presses are found at its own contact level, one
+    /// event each, and a finger tracked low does not press early while it is still coming down.
+    #[test]
+    fn a_biased_finger_learns_its_contact_level(finger in 1usize..5, bias in -6.0f64..4.0, hover in 14.0f64..30.0,
+                                                  first in -1.0f64..3.5, down in 2usize..5, hold in 1usize..4) {
+        let kb = keyboard();
+        let cell = key_cells().into_iter().find(|c| c.key == 'f').unwrap();
+        let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        // a first press that the plane's own touch height finds, then five more at the biased level
+        let mut heights = tap(hover, first, down, hold);
+        let mut contacts = vec![8 + down - 1];
+        for _ in 0..5 {
+            contacts.push(heights.len() + 8 + down - 1);
+            heights.extend(tap(hover + bias, bias, down, hold));
+        }
+        let mut events = Vec::new();
+        for (frame, h) in heights.iter().enumerate() {
+            events.extend(detector.push(frame, Some(&tips(&kb, centre, finger, *h, hover))));
+        }
+        events.extend(detector.finish());
+        prop_assert_eq!(events.len(), 6, "events {:?}", events);
+        // the contact frame is the one where the tap reaches its bottom, or at most two frames before it
+        // (a low-biased finger crosses its learnt touch height a little early while its level is still
+        // being learnt; never more)
+        for (e, c) in events.iter().zip(&contacts) {
+            prop_assert!(e.frame + 2 >= *c && e.frame <= *c, "event at {} for a contact at {c}", e.frame);
+            prop_assert_eq!(e.key, 'f');
+        }
+        let level = detector.contact_level(mlfm_kinematics::Finger::ALL[finger]);
+        prop_assert!((level - bias).abs() < 0.5 * bias.abs() + 1.5, "level {level} for a bias {bias}");
+    }
+}

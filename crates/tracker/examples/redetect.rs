@@ -1,0 +1,55 @@
+//! Key detection again on the tracks of finished `mlfm track` runs, for trying detector settings
+//! without tracking again: `redetect SUITE CASE...` reads SUITE/CASE (the sequence) and SUITE/CASE.out
+//! (its tracks), writes the new events and text into a copy under the temporary folder, and prints
+//! each case's key precision, recall, F1 and CER. `MLFM_CONTACT_SAMPLES=0` switches the learnt contact
+//! level off.
+use std::path::Path;
+
+use mlfm_tracker::keyboard::{KeyDetector, typed_text};
+use mlfm_tracker::pipeline::evaluate;
+use mlfm_tracker::sequence::{KeyEvent, Sequence, read_tracks};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (suite, cases) = args.split_first().ok_or_else(|| anyhow::anyhow!("usage: redetect SUITE CASE..."))?;
+    let mut params = mlfm_tracker::DetectorParams::default();
+    if let Some(n) = std::env::var("MLFM_CONTACT_SAMPLES").ok().and_then(|s| s.parse().ok()) {
+        params.contact_samples = n;
+    }
+    let (mut sum_f1, mut sum_cer, mut sum_tip) = (0.0, 0.0, 0.0);
+    for case in cases {
+        let seq = Path::new(suite).join(case);
+        let out = std::env::temp_dir().join("mlfm-redetect").join(case);
+        std::fs::create_dir_all(&out)?;
+        std::fs::copy(Path::new(suite).join(format!("{case}.out")).join("tracks.jsonl"), out.join("tracks.jsonl"))?;
+        let sequence = Sequence::open(&seq)?;
+        let keyboard = sequence.keyboard.ok_or_else(|| anyhow::anyhow!("{}: no keyboard.json", seq.display()))?;
+        let fps = sequence.fps;
+        let mut detector = KeyDetector::new(keyboard, params.clone());
+        let mut presses = Vec::new();
+        for t in read_tracks(&out.join("tracks.jsonl"))? {
+            presses.extend(detector.push(t.frame, t.fingertips.as_ref()));
+        }
+        presses.extend(detector.finish());
+        let lines: Vec<String> = presses
+            .iter()
+            .map(|p| {
+                KeyEvent { frame: p.frame, t: p.frame as f64 / fps, key: p.key, finger: p.finger, hand: "right".into() }
+                    .to_json()
+            })
+            .collect();
+        std::fs::write(out.join("events.jsonl"), lines.iter().map(|l| format!("{l}\n")).collect::<String>())?;
+        std::fs::write(out.join("text.txt"), format!("{}\n", typed_text(&presses)))?;
+        let e = evaluate(&seq, &out)?;
+        println!(
+            "{case:20} tip {:5.2} mm  P {:.3} R {:.3} F1 {:.3} CER {:.3} typed {:?}",
+            e.all[0], e.prf.0, e.prf.1, e.prf.2, e.cer, e.texts.0
+        );
+        sum_f1 += e.prf.2;
+        sum_cer += e.cer;
+        sum_tip += e.all[0];
+    }
+    let n = cases.len() as f64;
+    println!("mean tip {:.2} mm F1 {:.3} CER {:.3}", sum_tip / n, sum_f1 / n, sum_cer / n);
+    Ok(())
+}
