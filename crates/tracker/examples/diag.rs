@@ -12,13 +12,20 @@ fn main() -> anyhow::Result<()> {
     let frame: usize = std::env::args().nth(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let seq = Sequence::open(Path::new(&dir))?;
     let gt = read_groundtruth(&Path::new(&dir).join("groundtruth.jsonl"))?;
-    let model = HandModel::new(&HandShape::default())?;
+    // MLFM_HAND_LENGTH: the hand length `mlfm track` printed (it estimates one from the first frames)
+    let shape = match std::env::var("MLFM_HAND_LENGTH").ok().and_then(|s| s.parse().ok()) {
+        Some(length) => mlfm_tracker::pipeline::hand_shape(mlfm_kinematics::Side::Right, length)?,
+        None => HandShape::default(),
+    };
+    let model = HandModel::new(&shape)?;
     let mut tracker = Tracker::new(model, seq.camera, TrackerParams::default());
     // with a third argument, track from `from` up to `frame` first (the state the frame is seen in)
     let from: Option<usize> = std::env::args().nth(3).and_then(|s| s.parse().ok());
+    let mut previous: Option<HandPose> = None;
     if let Some(from) = from {
         for n in from..frame {
             let fit = tracker.track(&seq.read_depth(n)?)?;
+            previous = fit.pose;
             let tips = fit.features.fingertips.len();
             let score = fit.pose.map(|p| tracker.fit_score(&p, &fit.features));
             println!("frame {n}: {:?} E3D {:?} score {:?} tips {tips}", fit.status, fit.error_mm, score);
@@ -71,7 +78,28 @@ fn main() -> anyhow::Result<()> {
         });
         img.save(format!("/tmp/diff_{name}.png"))?;
     }
-    let kin0 = HandModel::new(&HandShape::default())?.kinematics;
+    let kin0 = tracker.model().kinematics.clone();
+    // the previous frame's pose as the start (what tracking does, less the velocity), and it with the
+    // true fingers or the true global pose: which part the fit cannot reach
+    if let Some(prev) = previous {
+        let mut fingers_true = truth;
+        fingers_true.0[..6].copy_from_slice(&prev.0[..6]);
+        let mut global_true = prev;
+        global_true.0[..6].copy_from_slice(&truth.0[..6]);
+        for (name, start) in
+            [("previous", prev), ("previous + true fingers", fingers_true), ("previous + true global", global_true)]
+        {
+            let (levels, _) = tracker.fit_levels_from(&fit.features, &depth, &start, [25, 15, 20]);
+            let f = kin0.forward(&levels[2]);
+            let tips: Vec<f64> =
+                (0..5).map(|i| (f.fingertips[i].distance(gt[frame].fingertips[i]) * 10.0).round() / 10.0).collect();
+            println!(
+                "from {name}: score per level {:?}, tips after {:?}",
+                levels.map(|l| (tracker.fit_score(&l, &fit.features) * 100.0).round() / 100.0),
+                tips
+            );
+        }
+    }
     for start in tracker.initial_poses(&fit.features) {
         let (levels, _) = tracker.fit_levels_from(&fit.features, &depth, &start, [25, 15, 15]);
         let tips = |pose: &HandPose| {

@@ -57,8 +57,12 @@ pub struct TrackerParams {
     pub huber_mm: f64,
     /// Measured fingertips further than this from every model fingertip are left unpaired (mm).
     pub tip_gate_mm: f64,
-    /// Weight of the earlier levels' terms inside a later level.
+    /// Weight of the earlier levels' terms inside a later level ...
     pub carry_weight: f64,
+    /// ... but of the fingertips in the polygon level: a contour tip only says where the finger's
+    /// outline ends in the image, which the samples and the depth say better once they are near (a
+    /// pressing finger's outline ends at its nail, not its tip).
+    pub polygon_tip_weight: f64,
     /// Weight of the free-space term (model outline over pixels that see the desk) in levels 2 and 3.
     pub free_weight: f64,
     /// Free space is where the measurement lies less than this above the plane (mm; the
@@ -95,6 +99,7 @@ impl Default for TrackerParams {
             huber_mm: 5.0,
             tip_gate_mm: 40.0,
             carry_weight: 0.3,
+            polygon_tip_weight: 0.1,
             free_weight: 1.0,
             depth_weight: 1.0,
             free_below_mm: 5.0,
@@ -986,7 +991,7 @@ impl Tracker {
                 depth: 0.0,
             },
             Weights {
-                tips: self.params.carry_weight,
+                tips: self.params.polygon_tip_weight,
                 silhouette: self.params.carry_weight,
                 surface: 1.0,
                 free: self.params.free_weight,
