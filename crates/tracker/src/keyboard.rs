@@ -17,8 +17,10 @@
 //! - a few frames without a hand (up to `descent_frames`) do not reset the trajectories;
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
 //! - the key is the cell under the fingertip projected onto the plane, at the lower of the contact
-//!   frame and the next (a fingertip still coming down is not yet over its key); the event carries
-//!   the contact frame and is reported one frame later;
+//!   frame and the next (a fingertip still coming down is not yet over its key), or the nearest key
+//!   when the contact lies at most `edge_margin` pitches past the layout's edge (where a real keyboard
+//!   has keys such as `[` that this layout leaves out); the event carries the contact frame and is
+//!   reported one frame later;
 //! - each finger's *contact level* is learnt from its own presses: a tracked fingertip sits a few
 //!   millimetres above or below the true one, the same for a finger over many frames (a model
 //!   finger a little shorter, thicker or thinner than the hand's), so a press of a finger whose tip
@@ -116,9 +118,27 @@ impl Keyboard {
 
     /// The key whose cell lies under `p` (projected onto the plane), if any.
     pub fn key_at(&self, p: DVec3) -> Option<char> {
+        self.key_within(p, 0.0)
+    }
+
+    /// The key whose cell lies under `p`, or else the nearest key whose cell is at most `margin`
+    /// pitches away (a contact just past the layout's edge, where a real keyboard has keys this layout
+    /// leaves out, goes to the edge key), if any.
+    pub fn key_within(&self, p: DVec3, margin: f64) -> Option<char> {
         let d = p - self.origin;
         let (u, v) = (d.dot(self.row_dir) / self.pitch_mm, d.dot(self.col_dir) / self.pitch_mm);
-        key_cells().into_iter().find(|c| (u - c.u).abs() <= 0.5 * c.width && (v - c.v).abs() <= 0.5).map(|c| c.key)
+        // distance (pitches) from the point to each cell, 0 inside
+        let outside = |c: &KeyCell| {
+            let du = ((u - c.u).abs() - 0.5 * c.width).max(0.0);
+            let dv = ((v - c.v).abs() - 0.5).max(0.0);
+            du.hypot(dv)
+        };
+        key_cells()
+            .into_iter()
+            .map(|c| (outside(&c), c.key))
+            .filter(|(e, _)| *e <= margin.max(0.0))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, k)| k)
     }
 
     /// Parses the text of a `keyboard.json`; the error says what is wrong.
@@ -177,6 +197,8 @@ pub struct DetectorParams {
     pub contact_prior: usize,
     /// The contact level stays within this distance of the plane (mm).
     pub max_contact_offset_mm: f64,
+    /// A contact this many pitches past the layout's edge still presses the nearest edge key.
+    pub edge_margin: f64,
 }
 
 impl Default for DetectorParams {
@@ -192,6 +214,7 @@ impl Default for DetectorParams {
             contact_samples: 6,
             contact_prior: 1,
             max_contact_offset_mm: 8.0,
+            edge_margin: 0.5,
         }
     }
 }
@@ -299,7 +322,7 @@ impl KeyDetector {
         for (f, here) in tips.iter().copied().enumerate() {
             if let Some((at, tip, height)) = self.pending[f].take() {
                 let position = if self.keyboard.height(here) < height { here } else { tip };
-                if let Some(key) = self.keyboard.key_at(position) {
+                if let Some(key) = self.keyboard.key_within(position, self.params.edge_margin) {
                     presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
                 }
             }
@@ -384,7 +407,7 @@ impl KeyDetector {
         let mut presses = Vec::new();
         for f in 0..5 {
             if let Some((at, tip, _)) = self.pending[f].take()
-                && let Some(key) = self.keyboard.key_at(tip)
+                && let Some(key) = self.keyboard.key_within(tip, self.params.edge_margin)
             {
                 presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
             }
@@ -458,6 +481,13 @@ mod tests {
             assert!(kb.height(p).abs() < 1e-9);
         }
         assert_eq!(kb.key_at(kb.origin + DVec3::new(-30.0, 0.0, 0.0)), None);
+        // just past the right end of the top row (where '[' would be): 'p' with the edge margin
+        let past_p = kb.key_center('p').unwrap() + DVec3::X * (0.8 * kb.pitch_mm);
+        assert_eq!(kb.key_at(past_p), None);
+        assert_eq!(kb.key_within(past_p, 0.5), Some('p'));
+        assert_eq!(kb.key_within(past_p + DVec3::X * kb.pitch_mm, 0.5), None);
+        // inside a cell the margin changes nothing
+        assert_eq!(kb.key_within(kb.key_center('g').unwrap(), 0.5), Some('g'));
         let parsed = Keyboard::parse_json(&kb.to_json()).unwrap();
         assert!((parsed.origin - kb.origin).length() < 1e-9);
     }
