@@ -61,6 +61,9 @@ enum Task {
         #[arg(long)]
         update: bool,
     },
+    /// Generate the held-out sequences (target/mlfm-heldout: longer texts, other seeds and hands), track
+    /// them and print their figures and means; no baseline, nothing fails on them.
+    Heldout,
     /// Per-stage and end-to-end median milliseconds on the typing cases, one thread and two, as JSON
     /// lines.
     Bench,
@@ -99,6 +102,7 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.task {
         Task::Regress { update } => regress(update),
+        Task::Heldout => heldout(),
         Task::Bench => bench(),
         Task::Soak { frames, threads, out } => soak::soak(frames, threads, &out),
         Task::Figures { out } => figures(&out),
@@ -176,6 +180,29 @@ fn regress(update: bool) -> Result<()> {
         }
         bail!("{} regressions against {BASELINE}", regressions.len())
     }
+}
+
+fn heldout() -> Result<()> {
+    let dir = std::env::var_os("MLFM_HELDOUT_DIR")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from("target/mlfm-heldout"));
+    let t = std::time::Instant::now();
+    let options = mlfm_tracker::pipeline::TrackOptions::default();
+    let outcomes = suite::run_list(suite::heldout_cases(), &dir, &options, |line| println!("{line}"))?;
+    let n = outcomes.len().max(1) as f64;
+    let mean =
+        |f: &dyn Fn(&mlfm_tracker::pipeline::Evaluation) -> f64| outcomes.iter().map(|o| f(&o.eval)).sum::<f64>() / n;
+    println!(
+        "heldout: {} sequences in {:.0} s: mean key F1 {:.3}, precision {:.3}, recall {:.3}, CER {:.3}, fingertip mean {:.2} mm",
+        outcomes.len(),
+        t.elapsed().as_secs_f64(),
+        mean(&|e| e.prf.2),
+        mean(&|e| e.prf.0),
+        mean(&|e| e.prf.1),
+        mean(&|e| e.cer),
+        mean(&|e| e.all[0]),
+    );
+    Ok(())
 }
 
 fn bench() -> Result<()> {

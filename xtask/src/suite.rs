@@ -43,6 +43,25 @@ pub(crate) fn cases() -> Vec<Case> {
     ]
 }
 
+/// Sequences kept out of the suite, to check that what a change gains on the suite is not a fit to
+/// it: longer texts (26–37 presses each), other seeds and hand sizes, one at noise 2. No baseline:
+/// `cargo xtask heldout` prints their figures.
+pub(crate) fn heldout_cases() -> Vec<Case> {
+    let typing = |name, text: &str, seed, noise, hand_scale| Case {
+        name,
+        params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
+        adverse: false,
+    };
+    vec![
+        typing("v1", "pack my box with five dozen jugs", 11, 1, 1.0),
+        typing("v2", "sphinx of black quartz judge my vow", 12, 1, 0.95),
+        typing("v3", "how vexingly quick daft zebras jump", 13, 1, 1.05),
+        typing("v4", "the five boxing wizards jump quickly", 14, 2, 1.0),
+        typing("v5", "waltz bad nymph for quick jigs vex", 15, 1, 0.92),
+        typing("v6", "jackdaws love my big sphinx of quartz", 16, 1, 1.08),
+    ]
+}
+
 /// The adverse goals of issue 10 for one outcome: (goal, met). A failed track or eval (a panic, a
 /// NaN that tracks.jsonl's reader rejects) fails the run before this.
 pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {
@@ -85,10 +104,20 @@ pub(crate) fn run_cases(
     dir: &Path,
     options: &TrackOptions,
     select: impl Fn(&Case) -> bool,
+    log: impl FnMut(&str),
+) -> Result<Vec<Outcome>> {
+    run_list(cases().into_iter().filter(|c| select(c)).collect(), dir, options, log)
+}
+
+/// Generates (if absent) and tracks `list` under `dir`.
+pub(crate) fn run_list(
+    list: Vec<Case>,
+    dir: &Path,
+    options: &TrackOptions,
     mut log: impl FnMut(&str),
 ) -> Result<Vec<Outcome>> {
     let mut out = Vec::new();
-    for case in cases().into_iter().filter(|c| select(c)) {
+    for case in list {
         let seq = dir.join(case.name);
         if !seq.join("groundtruth.jsonl").exists() {
             let synth = Synth::new(&case.params).map_err(anyhow::Error::msg)?;
