@@ -7,7 +7,7 @@ use std::path::Path;
 
 use mlfm_tracker::keyboard::{KeyDetector, typed_text};
 use mlfm_tracker::pipeline::evaluate;
-use mlfm_tracker::sequence::{KeyEvent, Sequence, read_tracks};
+use mlfm_tracker::sequence::{KeyEvent, Sequence, read_tracks, write_lines};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -38,7 +38,7 @@ fn main() -> anyhow::Result<()> {
                     .to_json()
             })
             .collect();
-        std::fs::write(out.join("events.jsonl"), lines.iter().map(|l| format!("{l}\n")).collect::<String>())?;
+        write_lines(&out.join("events.jsonl"), lines)?;
         std::fs::write(out.join("text.txt"), format!("{}\n", typed_text(&presses)))?;
         let e = evaluate(&seq, &out)?;
         println!(
