@@ -28,6 +28,9 @@ pub struct FeatureParams {
     pub samples: usize,
     /// Seed of the samples' generator.
     pub sample_seed: u64,
+    /// A fingertip's outline is backed ([`Fingertip::backed`]) when measured background lies within
+    /// this many pixels of it.
+    pub backing_radius_px: u32,
 }
 
 impl Default for FeatureParams {
@@ -41,6 +44,7 @@ impl Default for FeatureParams {
             inset_of_k: 0.25,
             samples: 256,
             sample_seed: 0x5eed,
+            backing_radius_px: 4,
         }
     }
 }
@@ -59,6 +63,10 @@ pub struct Fingertip {
     pub contour_index: usize,
     /// Which finger, when all five are visible (see [`label_fingertips`]); `None` otherwise.
     pub label: Option<Finger>,
+    /// Whether the outline here is seen against measured background (see [`outline_backed`]): where
+    /// it borders unknown depth instead (a projector's or emitter's shadow, skin too oblique to
+    /// measure), the contour ends where the measurement does, not necessarily where the finger does.
+    pub backed: bool,
 }
 
 /// One finger's silhouette: contour points between the clefts around a fingertip, in 3D.
@@ -181,6 +189,15 @@ impl FeatureExtractor {
                         angle: e.angle,
                         contour_index: e.index,
                         label: None,
+                        backed: outline_backed(
+                            depth,
+                            self.segmenter.mask(),
+                            camera,
+                            out.plane,
+                            self.params.segment.above_plane_mm,
+                            e.pixel,
+                            self.params.backing_radius_px,
+                        ),
                     });
                 }
                 ExtremumKind::Valley => out.clefts.push(e.pixel),
@@ -270,6 +287,49 @@ impl FeatureExtractor {
             out.samples.push(camera.unproject((i % camera.width) as f64, (i / camera.width) as f64, depth[i] as f64));
         }
     }
+}
+
+/// Whether the hand's outline at contour pixel `at` is seen against measured background: within
+/// `radius` pixels lies a pixel outside `mask` (the hand) with a depth that stands less than
+/// `above_plane_mm` over `plane` (the typing surface; without a plane, any depth at least 10 mm behind
+/// the pixel's own). A contour against unknown depth says where the measurement stops, not where the
+/// hand does: structured light leaves the projector's shadow and skin too oblique to read unmeasured
+/// beside a finger, and the mask then ends inside it.
+pub fn outline_backed(
+    depth: &[u16],
+    mask: &[u8],
+    camera: &PinholeCamera,
+    plane: Option<SurfacePlane>,
+    above_plane_mm: f64,
+    at: (u32, u32),
+    radius: u32,
+) -> bool {
+    let (w, h) = (camera.width as i64, camera.height as i64);
+    if depth.len() != camera.width * camera.height || mask.len() != depth.len() {
+        return false;
+    }
+    let (u0, v0, r) = (at.0 as i64, at.1 as i64, radius as i64);
+    if u0 >= w || v0 >= h {
+        return false;
+    }
+    let own = depth[(v0 * w + u0) as usize] as f64;
+    for v in (v0 - r).max(0)..=(v0 + r).min(h - 1) {
+        for u in (u0 - r).max(0)..=(u0 + r).min(w - 1) {
+            let i = (v * w + u) as usize;
+            if mask[i] != 0 || depth[i] == 0 {
+                continue;
+            }
+            let z = depth[i] as f64;
+            let background = match plane {
+                Some(p) => p.height(camera.unproject(u as f64, v as f64, z)) < above_plane_mm,
+                None => own > 0.0 && z > own + 10.0,
+            };
+            if background {
+                return true;
+            }
+        }
+    }
+    false
 }
 
 /// Labels five fingertips thumb..little by their order along the contour. The five lie on one stretch

@@ -45,6 +45,8 @@ mod segment;
 pub use contour::ContourTracer;
 pub use curvature::{CurvatureParams, Extremum, ExtremumKind, k_curvature_extrema, k_for_area};
 pub use error::Error;
-pub use extract::{FeatureExtractor, FeatureParams, Features, FingerSilhouette, Fingertip, label_fingertips};
+pub use extract::{
+    FeatureExtractor, FeatureParams, Features, FingerSilhouette, Fingertip, label_fingertips, outline_backed,
+};
 pub use io::{decode_depth_png, parse_camera_json, read_camera_json, read_depth_png};
 pub use segment::{FillUnknown, SegmentParams, Segmentation, Segmenter, SurfacePlane};

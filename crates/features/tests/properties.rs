@@ -348,3 +348,65 @@ fn dropouts_are_filled_only_where_the_mask_encloses_them() {
     assert!(!s.filled);
     assert_eq!(count(s.mask, &|x, y| blob(x, y, 300.0, 280.0, 5.0)), 0);
 }
+
+/// A 30 mm box on a flat desk 500 mm away (VGA) with a 12-pixel band of unknown depth along its left
+/// side, as a projector to the right leaves in its shadow: its outline is backed by the desk on the
+/// right and not on the left, and a box whose right side touches measured desk only beyond the radius
+/// is not backed there either.
+#[test]
+fn an_outline_is_backed_by_measured_desk_and_not_by_a_shadow() {
+    let camera = PinholeCamera::vga();
+    let (w, h) = (camera.width, camera.height);
+    let (x0, x1, y0, y1) = (280usize, 360usize, 200usize, 300usize);
+    let mut depth = vec![500u16; w * h];
+    let mut mask = vec![0u8; w * h];
+    for v in y0..=y1 {
+        for u in x0..=x1 {
+            depth[v * w + u] = 470;
+            mask[v * w + u] = 1;
+        }
+        for u in x0 - 12..x0 {
+            depth[v * w + u] = 0;
+        }
+    }
+    let plane = mlfm_features::SurfacePlane { normal: DVec3::NEG_Z, offset: -500.0, inlier_fraction: 1.0 };
+    let backed = |at: (u32, u32), radius: u32, plane: Option<mlfm_features::SurfacePlane>| {
+        mlfm_features::outline_backed(&depth, &mask, &camera, plane, 5.0, at, radius)
+    };
+    let (left, right) = ((x0 as u32, 250u32), (x1 as u32, 250u32));
+    assert!(backed(right, 3, Some(plane)));
+    assert!(backed(right, 3, None), "without a plane the desk is still 30 mm behind");
+    assert!(!backed(left, 3, Some(plane)));
+    assert!(!backed(left, 3, None));
+    // a wider window reaches past the shadow
+    assert!(backed(left, 13, Some(plane)));
+    // measured pixels standing above the plane (another part of the hand, unmasked) are no background
+    let mut raised = depth.clone();
+    for v in y0..=y1 {
+        for u in x1 + 1..x1 + 8 {
+            raised[v * w + u] = 470;
+        }
+    }
+    assert!(!mlfm_features::outline_backed(&raised, &mask, &camera, Some(plane), 5.0, right, 3));
+    // nonsense sizes and pixels off the image are not backed, never a panic
+    assert!(!mlfm_features::outline_backed(&depth[1..], &mask, &camera, Some(plane), 5.0, right, 3));
+    assert!(!backed((w as u32, 0), 3, Some(plane)));
+}
+
+proptest! {
+    #[test]
+    fn outline_backing_never_panics_on_any_depth_or_mask(
+        depth in proptest::collection::vec(any::<u16>(), 24 * 16),
+        mask in proptest::collection::vec(0u8..2, 24 * 16),
+        u in 0u32..40, v in 0u32..30, radius in 0u32..40,
+    ) {
+        let camera = PinholeCamera::new(24, 16, 20.0, 20.0, 11.5, 7.5).unwrap_or_else(|e| panic!("{e}"));
+        let plane = mlfm_features::SurfacePlane { normal: DVec3::NEG_Z, offset: -500.0, inlier_fraction: 1.0 };
+        let backed = mlfm_features::outline_backed(&depth, &mask, &camera, Some(plane), 5.0, (u, v), radius);
+        // a pixel off the image has no outline to back
+        if u >= 24 || v >= 16 {
+            prop_assert!(!backed);
+        }
+        let _ = mlfm_features::outline_backed(&depth, &mask, &camera, None, 5.0, (u, v), radius);
+    }
+}

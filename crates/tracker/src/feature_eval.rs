@@ -335,7 +335,14 @@ mod tests {
 
     fn detection(camera: &PinholeCamera, at: DVec3) -> Fingertip {
         let q = camera.project(at);
-        Fingertip { pixel: (q.x as u32, q.y as u32), position: Some(at), angle: 0.5, contour_index: 0, label: None }
+        Fingertip {
+            pixel: (q.x as u32, q.y as u32),
+            position: Some(at),
+            angle: 0.5,
+            contour_index: 0,
+            label: None,
+            backed: true,
+        }
     }
 
     #[test]

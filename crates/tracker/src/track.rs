@@ -89,6 +89,11 @@ pub struct TrackerParams {
     /// The ellipsoid level matches the whole hand outline (except where it touches the image border)
     /// instead of the finger silhouettes between clefts only.
     pub whole_contour: bool,
+    /// Contour fingertips whose outline borders unknown depth instead of measured background
+    /// ([`mlfm_features::Fingertip::backed`]) are not fitted to: the finger may go on under the
+    /// unmeasured pixels. They still count as fingers seen in the score and the starts
+    /// (docs/TRACKER.md).
+    pub backed_tips_only: bool,
 }
 
 impl Default for TrackerParams {
@@ -110,6 +115,7 @@ impl Default for TrackerParams {
             suspicious_ratio: 2.5,
             min_hand_pixels: 1500,
             whole_contour: false,
+            backed_tips_only: true,
         }
     }
 }
@@ -722,33 +728,40 @@ fn lever_arms(shape: &mlfm_kinematics::HandShape) -> [f64; DOF_COUNT] {
 /// The fingertip pairing, in the image (contour tips have no reliable depth): labelled tips by label;
 /// otherwise the assignment of measured tips to model fingers of least total lateral distance (mm at
 /// the model tip's depth; every injective one is tried, at most 7 × 5), pairs beyond the gate dropped.
-/// Returns each paired finger with the measured tip's normalised image coordinates.
+/// Returns each paired finger with the measured tip's normalised image coordinates; with
+/// `backed_only`, not the pairs of tips whose outline borders unknown depth
+/// ([`mlfm_features::Fingertip::backed`]), which still take part in the pairing.
 fn pair_fingertips(
     features: &Features,
     camera: &PinholeCamera,
     model_tips: &[DVec3; 5],
     gate: f64,
+    backed_only: bool,
 ) -> Vec<(Finger, (DVec2, Option<DVec3>))> {
-    let measured: Vec<(Option<Finger>, DVec2, Option<DVec3>)> = features
+    // every tip takes part in the pairing (labels need all five); the unbacked ones' pairs are
+    // dropped after it
+    let measured: Vec<(Option<Finger>, DVec2, Option<DVec3>, bool)> = features
         .fingertips
         .iter()
         .map(|t| {
             let (u, v) = (t.pixel.0 as f64, t.pixel.1 as f64);
-            (t.label, DVec2::new((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy), t.position)
+            let q = DVec2::new((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy);
+            (t.label, q, t.position, t.backed || !backed_only)
         })
         .collect();
     let lateral = |f: usize, q: DVec2| {
         let p = model_tips[f];
         DVec2::new(p.x - q.x * p.z, p.y - q.y * p.z).length()
     };
-    if measured.len() == 5 && measured.iter().all(|(l, _, _)| l.is_some()) {
+    if measured.len() == 5 && measured.iter().all(|(l, ..)| l.is_some()) {
         return measured
             .iter()
-            .filter_map(|(l, q, p)| l.map(|f| (f, (*q, *p))))
+            .filter(|(.., keep)| *keep)
+            .filter_map(|(l, q, p, _)| l.map(|f| (f, (*q, *p))))
             .filter(|(f, q)| lateral(f.index(), q.0) < gate)
             .collect();
     }
-    let m: Vec<(DVec2, Option<DVec3>)> = measured.iter().map(|(_, q, p)| (*q, *p)).take(7).collect();
+    let m: Vec<(DVec2, Option<DVec3>, bool)> = measured.iter().map(|(_, q, p, keep)| (*q, *p, *keep)).take(7).collect();
     let cost: Vec<[f64; 5]> = m.iter().map(|q| std::array::from_fn(|f| lateral(f, q.0))).collect();
     // depth-first over assignments, each measured tip to a free finger or to none
     let mut best: (f64, Vec<Option<usize>>) = (f64::INFINITY, vec![None; m.len()]);
@@ -779,7 +792,12 @@ fn pair_fingertips(
         search(i + 1, used, total + gate, cost, gate, current, best);
     }
     search(0, 0, 0.0, &cost, gate, &mut current, &mut best);
-    best.1.iter().zip(&m).filter_map(|(f, q)| f.map(|f| (Finger::ALL[f], *q))).collect()
+    best.1
+        .iter()
+        .zip(&m)
+        .filter(|(_, (.., keep))| *keep)
+        .filter_map(|(f, (q, p, _))| f.map(|f| (Finger::ALL[f], (*q, *p))))
+        .collect()
 }
 
 /// The per-stream tracker.
@@ -1001,7 +1019,8 @@ impl Tracker {
         let mut x = self.limits.clamp(start).0;
         let mut traces: [Vec<f64>; 3] = Default::default();
         let model_tips = self.model.kinematics.forward(&HandPose(x)).fingertips;
-        let tips = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm);
+        let tips =
+            pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, self.params.backed_tips_only);
         let mut poses = [HandPose(x); 3];
         for (level, weights) in levels.iter().enumerate() {
             let started = Instant::now();
@@ -1133,7 +1152,7 @@ impl Tracker {
     /// Measured fingertips no model fingertip comes near (within the tracking gate, in the image).
     fn unexplained_tips(&self, pose: &HandPose, features: &Features) -> usize {
         let model_tips = self.model.kinematics.forward(pose).fingertips;
-        let paired = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm).len();
+        let paired = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, false).len();
         features.fingertips.len().saturating_sub(paired)
     }
 
@@ -1312,7 +1331,7 @@ mod tests {
         pose.0[13] += 0.1;
         pose.0[4] += 0.05;
         let model_tips = tracker.model.kinematics.forward(&pose).fingertips;
-        let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0);
+        let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0, true);
         for weights in [
             Weights { tips: 1.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 0.0 },
             Weights { tips: 0.0, silhouette: 1.0, surface: 0.0, free: 0.0, depth: 0.0 },

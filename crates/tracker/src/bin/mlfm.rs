@@ -349,7 +349,7 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
         let tips: Vec<serde_json::Value> = f
             .fingertips
             .iter()
-            .map(|t| serde_json::json!({"pixel": [t.pixel.0, t.pixel.1], "position_mm": t.position.map(|p| p.to_array()), "angle_deg": t.angle.to_degrees(), "label": t.label.map(|f| f.name())}))
+            .map(|t| serde_json::json!({"pixel": [t.pixel.0, t.pixel.1], "position_mm": t.position.map(|p| p.to_array()), "angle_deg": t.angle.to_degrees(), "label": t.label.map(|f| f.name()), "backed": t.backed}))
             .collect();
         let value = serde_json::json!({
             "mask_area": f.mask_area,
