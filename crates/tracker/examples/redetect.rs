@@ -2,7 +2,8 @@
 //! without tracking again: `redetect SUITE CASE...` reads SUITE/CASE (the sequence) and SUITE/CASE.out
 //! (its tracks), writes the new events and text into a copy under the temporary folder, and prints
 //! each case's key precision, recall, F1 and CER. `MLFM_CONTACT_SAMPLES=0` switches the learnt contact
-//! level off.
+//! level off; `MLFM_MIN_DESCENT=MM` and `MLFM_TOUCH=MM` replace the least descent into a contact and
+//! the touch height.
 use std::path::Path;
 
 use mlfm_tracker::keyboard::{KeyDetector, typed_text};
@@ -15,6 +16,12 @@ fn main() -> anyhow::Result<()> {
     let mut params = mlfm_tracker::DetectorParams::default();
     if let Some(n) = std::env::var("MLFM_CONTACT_SAMPLES").ok().and_then(|s| s.parse().ok()) {
         params.contact_samples = n;
+    }
+    if let Some(x) = std::env::var("MLFM_MIN_DESCENT").ok().and_then(|s| s.parse().ok()) {
+        params.min_descent_mm = x;
+    }
+    if let Some(x) = std::env::var("MLFM_TOUCH").ok().and_then(|s| s.parse().ok()) {
+        params.touch_mm = x;
     }
     let (mut sum_f1, mut sum_cer, mut sum_tip) = (0.0, 0.0, 0.0);
     for case in cases {
