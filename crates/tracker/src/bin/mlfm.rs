@@ -124,7 +124,8 @@ enum Command {
         /// The camera intrinsics (Open3D layout, as in the sequence format).
         #[arg(long)]
         camera: PathBuf,
-        /// Write an overlay PNG: contour grey, fingertips boxed red, clefts blue, silhouettes dotted.
+        /// Write an overlay PNG: contour grey, fingertips boxed red (orange where the outline borders
+        /// unknown depth), clefts blue, silhouettes dotted.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Print the features as JSON.
@@ -299,8 +300,8 @@ fn demo(out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The features over a grey depth image: contour grey, fingertips boxed red, clefts boxed blue,
-/// silhouette points yellow.
+/// The features over a grey depth image: contour grey, fingertips boxed red (orange when not backed by
+/// measured background), clefts boxed blue, silhouette points yellow.
 fn draw_features(depth: &[u16], camera: &PinholeCamera, f: &Features) -> image::RgbImage {
     let mut img = image::RgbImage::from_fn(camera.width as u32, camera.height as u32, |x, y| {
         let z = depth[y as usize * camera.width + x as usize] as f64;
@@ -321,8 +322,11 @@ fn draw_features(depth: &[u16], camera: &PinholeCamera, f: &Features) -> image::
             put(*x as i64, *y as i64, [250, 220, 40]);
         }
     }
-    let boxes =
-        f.fingertips.iter().map(|t| (t.pixel, [255, 40, 40])).chain(f.clefts.iter().map(|c| (*c, [60, 120, 255])));
+    let boxes = f
+        .fingertips
+        .iter()
+        .map(|t| (t.pixel, if t.backed { [255, 40, 40] } else { [255, 160, 0] }))
+        .chain(f.clefts.iter().map(|c| (*c, [60, 120, 255])));
     for ((x, y), color) in boxes {
         for d in -4i64..=4 {
             for (dx, dy) in [(d, -4), (d, 4), (-4, d), (4, d)] {
