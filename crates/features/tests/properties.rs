@@ -351,8 +351,8 @@ fn dropouts_are_filled_only_where_the_mask_encloses_them() {
 
 /// A 30 mm box on a flat desk 500 mm away (VGA) with a 12-pixel band of unknown depth along its left
 /// side, as a projector to the right leaves in its shadow: its outline is backed by the desk on the
-/// right and not on the left, and a box whose right side touches measured desk only beyond the radius
-/// is not backed there either.
+/// right and not on the left (unless the window reaches past the band), and measured pixels beside it
+/// that stand above the plane (hand the mask left out) do not back it.
 #[test]
 fn an_outline_is_backed_by_measured_desk_and_not_by_a_shadow() {
     let camera = PinholeCamera::vga();
