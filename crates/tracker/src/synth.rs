@@ -343,12 +343,16 @@ impl Synth {
         mlfm_ranging::Rig::parse_json(&text)
     }
 
-    /// Frame `i` through the stripes path: the simulated colour capture and the depth decoded from it.
+    /// Frame `i` through the stripes path: the simulated colour capture and the depth decoded from it
+    /// with Zhang et al.'s multi-pass dynamic programming (`mlfm range --identity multi-pass-dp`):
+    /// slower than the default window votes, but the time here goes to the simulation, and the
+    /// tracker follows it better (docs/RANGING.md).
     pub fn capture_frame(&self, i: usize, rig: &mlfm_ranging::Rig) -> (Vec<[u8; 3]>, Vec<u16>) {
         let scene = self.scene(i);
         let params = mlfm_ranging::CaptureParams { seed: self.seed.wrapping_add(i as u64), ..Default::default() };
         let capture = mlfm_ranging::simulate(rig, &scene, &params);
-        let depth = match mlfm_ranging::decode(rig, &capture.rgb, &mlfm_ranging::DecodeParams::default()) {
+        let decode = mlfm_ranging::DecodeParams { identity: mlfm_ranging::Identity::MultiPassDp, ..Default::default() };
+        let depth = match mlfm_ranging::decode(rig, &capture.rgb, &decode) {
             Ok(d) => d.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect(),
             Err(_) => vec![0; capture.rgb.len()],
         };
