@@ -13,6 +13,9 @@ use mlfm_kinematics::PinholeCamera;
 
 const NONE: u32 = u32::MAX;
 
+/// No seed yet: a coordinate so far away that any seed is nearer.
+const FAR: i32 = 1 << 24;
+
 /// The free-space map of one frame.
 #[derive(Debug, Clone, Default)]
 pub struct FreeSpace {
@@ -22,6 +25,9 @@ pub struct FreeSpace {
     h: usize,
     /// Per window pixel: index (in the window) of its nearest occupied pixel, itself when occupied.
     nearest: Vec<u32>,
+    /// Scratch of the propagation: per padded window pixel, the window coordinates of its nearest
+    /// occupied pixel so far ([`FAR`] for none yet).
+    seeds: Vec<[i32; 2]>,
     valid: bool,
 }
 
@@ -51,17 +57,30 @@ impl FreeSpace {
             return;
         }
         let (w, h) = (x1 - x0 + 1, y1 - y0 + 1);
-        *self = FreeSpace { x0, y0, w, h, nearest: std::mem::take(&mut self.nearest), valid: true };
-        self.nearest.clear();
-        self.nearest.resize(w * h, NONE);
+        *self = FreeSpace {
+            x0,
+            y0,
+            w,
+            h,
+            nearest: std::mem::take(&mut self.nearest),
+            seeds: std::mem::take(&mut self.seeds),
+            valid: true,
+        };
+        // the propagation runs on seed coordinates in a window padded by one pixel of "no seed" on
+        // every side, so that no neighbour needs a bounds test and no distance a division
+        let pw = w + 2;
+        self.seeds.clear();
+        self.seeds.resize(pw * (h + 2), [FAR, FAR]);
         let mut any = false;
         for y in 0..h {
-            for x in 0..w {
-                let (u, v) = (x0 + x, y0 + y);
-                let z = depth[v * camera.width + u];
-                let occupied = z == 0 || plane.height(camera.unproject(u as f64, v as f64, z as f64)) > above_plane_mm;
+            let v = y0 + y;
+            let row = &depth[v * camera.width + x0..][..w];
+            let out = &mut self.seeds[(y + 1) * pw + 1..][..w];
+            for (x, (z, s)) in row.iter().zip(out.iter_mut()).enumerate() {
+                let occupied =
+                    *z == 0 || plane.height(camera.unproject((x0 + x) as f64, v as f64, *z as f64)) > above_plane_mm;
                 if occupied {
-                    self.nearest[y * w + x] = (y * w + x) as u32;
+                    *s = [x as i32, y as i32];
                     any = true;
                 }
             }
@@ -70,46 +89,54 @@ impl FreeSpace {
             self.valid = false;
             return;
         }
-        let d2 = |a: u32, x: usize, y: usize| {
-            let (ax, ay) = ((a as usize % w) as i64, (a as usize / w) as i64);
-            let (dx, dy) = (ax - x as i64, ay - y as i64);
+        // squared distance from window pixel (x, y) to a seed (far for "no seed": never nearer)
+        let d2 = |s: [i32; 2], x: i32, y: i32| {
+            let (dx, dy) = (i64::from(s[0] - x), i64::from(s[1] - y));
             dx * dx + dy * dy
         };
-        let relax = |nearest: &mut [u32], x: usize, y: usize, nx: i64, ny: i64| {
-            if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                return;
-            }
-            let cand = nearest[ny as usize * w + nx as usize];
-            if cand == NONE {
-                return;
-            }
-            let cur = nearest[y * w + x];
-            if cur == NONE || d2(cand, x, y) < d2(cur, x, y) {
-                nearest[y * w + x] = cand;
+        let seeds = &mut self.seeds;
+        // one relaxation: take the neighbour's seed when strictly nearer (ties keep the current one)
+        let relax = |seeds: &mut [[i32; 2]], i: usize, j: usize, x: i32, y: i32| {
+            let cand = seeds[j];
+            if cand[0] != FAR && (seeds[i][0] == FAR || d2(cand, x, y) < d2(seeds[i], x, y)) {
+                seeds[i] = cand;
             }
         };
         for y in 0..h {
+            let row = (y + 1) * pw;
             for x in 0..w {
-                let (xi, yi) = (x as i64, y as i64);
-                for (dx, dy) in [(-1, 0), (-1, -1), (0, -1), (1, -1)] {
-                    relax(&mut self.nearest, x, y, xi + dx, yi + dy);
+                let i = row + x + 1;
+                let (xi, yi) = (x as i32, y as i32);
+                // left, up-left, up, up-right
+                for j in [i - 1, i - pw - 1, i - pw, i - pw + 1] {
+                    relax(seeds, i, j, xi, yi);
                 }
             }
             for x in (0..w).rev() {
-                relax(&mut self.nearest, x, y, x as i64 + 1, y as i64);
+                let i = row + x + 1;
+                relax(seeds, i, i + 1, x as i32, y as i32);
             }
         }
         for y in (0..h).rev() {
+            let row = (y + 1) * pw;
             for x in (0..w).rev() {
-                let (xi, yi) = (x as i64, y as i64);
-                for (dx, dy) in [(1, 0), (1, 1), (0, 1), (-1, 1)] {
-                    relax(&mut self.nearest, x, y, xi + dx, yi + dy);
+                let i = row + x + 1;
+                let (xi, yi) = (x as i32, y as i32);
+                // right, down-right, down, down-left
+                for j in [i + 1, i + pw + 1, i + pw, i + pw - 1] {
+                    relax(seeds, i, j, xi, yi);
                 }
             }
             for x in 0..w {
-                relax(&mut self.nearest, x, y, x as i64 - 1, y as i64);
+                let i = row + x + 1;
+                relax(seeds, i, i - 1, x as i32, y as i32);
             }
         }
+        self.nearest.clear();
+        self.nearest.extend((0..h).flat_map(|y| {
+            let seeds = &self.seeds[(y + 1) * pw + 1..][..w];
+            seeds.iter().map(move |s| if s[0] == FAR { NONE } else { s[1] as u32 * w as u32 + s[0] as u32 })
+        }));
     }
 
     /// For an image point on free space, the nearest occupied pixel; `None` when the point is on
