@@ -8,7 +8,7 @@
 
 use glam::DVec3;
 
-use crate::chain::MAX_CHAIN;
+use crate::chain::{MAX_CHAIN, SEGMENT_COUNT};
 use crate::{DOF_COUNT, Dof, HandFrames, Segment};
 
 /// A point fixed in a segment's frame (eq. 13: held fixed there during an iteration).
@@ -113,5 +113,57 @@ impl HandFrames {
         out.clear();
         positions.extend(points.iter().map(|a| self.point(a.segment, a.local)));
         out.extend(points.iter().zip(positions.iter()).map(|(a, p)| self.jacobian_at(a.segment, *p)));
+    }
+}
+
+/// The sums `Σ Jᵀ v` of many points, gathered per segment as the sum of the vectors and of their
+/// moments: a revolute column contributes `(ω × (p − o))·v = ω·(p × v − o × v)`, so the points of one
+/// segment need only `Σ v` and `Σ p × v`, and the chain is walked once per segment in
+/// [`HandFrames::accumulate_wrenches`] instead of once per point (the same sum up to rounding).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentWrenches {
+    force: [DVec3; SEGMENT_COUNT],
+    moment: [DVec3; SEGMENT_COUNT],
+}
+
+impl Default for SegmentWrenches {
+    fn default() -> Self {
+        SegmentWrenches { force: [DVec3::ZERO; SEGMENT_COUNT], moment: [DVec3::ZERO; SEGMENT_COUNT] }
+    }
+}
+
+impl SegmentWrenches {
+    /// Adds the vector `v` (for a squared residual `r`, `v = 2 r`) at the camera-frame point `p` moving
+    /// rigidly with `segment`.
+    #[inline]
+    pub fn add(&mut self, segment: Segment, p: DVec3, v: DVec3) {
+        let s = segment.index();
+        self.force[s] += v;
+        self.moment[s] += p.cross(v);
+    }
+}
+
+impl HandFrames {
+    /// `gradient += Σ J(p)ᵀ v` over every point added to `wrenches` (each with the Jacobian of its
+    /// segment at this state).
+    pub fn accumulate_wrenches(&self, wrenches: &SegmentWrenches, gradient: &mut [f64; DOF_COUNT]) {
+        let (mut force, mut moment) = (DVec3::ZERO, DVec3::ZERO);
+        for segment in Segment::ALL {
+            let (f, m) = (wrenches.force[segment.index()], wrenches.moment[segment.index()]);
+            force += f;
+            moment += m;
+            for dof in segment.chain_dofs() {
+                let j = dof.index() - 6;
+                let o = self.camera_from_joint[j].translation;
+                gradient[dof.index()] += self.joint_axes[j].dot(m - o.cross(f));
+            }
+        }
+        gradient[0] += force.x;
+        gradient[1] += force.y;
+        gradient[2] += force.z;
+        let t = self.camera_from_wrist.translation;
+        for k in 0..3 {
+            gradient[3 + k] += self.rotation_axes[k].dot(moment - t.cross(force));
+        }
     }
 }

@@ -49,7 +49,7 @@ pub use camera::PinholeCamera;
 pub use chain::{HandKinematics, JOINT_COUNT, MAX_CHAIN, SEGMENT_COUNT, Segment};
 pub use error::Error;
 pub use fk::HandFrames;
-pub use jacobian::{AttachedPoint, PointJacobian};
+pub use jacobian::{AttachedPoint, PointJacobian, SegmentWrenches};
 pub use limits::JointLimits;
 pub use pose::{DOF_COUNT, Dof, Finger, HandPose};
 pub use shape::{

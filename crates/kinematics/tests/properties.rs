@@ -3,7 +3,8 @@
 
 use glam::{DAffine3, DVec3};
 use mlfm_kinematics::{
-    AttachedPoint, Bone, DOF_COUNT, Dof, Finger, HandKinematics, HandPose, HandShape, JointLimits, Segment, Side, so3,
+    AttachedPoint, Bone, DOF_COUNT, Dof, Finger, HandKinematics, HandPose, HandShape, JointLimits, Segment,
+    SegmentWrenches, Side, so3,
 };
 use proptest::prelude::*;
 
@@ -41,6 +42,28 @@ fn local_point() -> impl Strategy<Value = DVec3> {
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(96))]
+
+    /// Per-segment wrenches give the same `Σ Jᵀ v` as the point Jacobians one by one.
+    #[test]
+    fn wrenches_match_point_jacobians(
+        pose in in_limit_pose(),
+        points in proptest::collection::vec((segment(), local_point(), local_point()), 1..40),
+    ) {
+        let frames = kin(Side::Right).forward(&pose);
+        let mut wrenches = SegmentWrenches::default();
+        let mut expected = [0.0; DOF_COUNT];
+        for (segment, local, v) in &points {
+            let (p, jac) = frames.attached_jacobian(&AttachedPoint { segment: *segment, local: *local });
+            jac.accumulate_transpose(*v, &mut expected);
+            wrenches.add(*segment, p, *v);
+        }
+        let mut got = [0.0; DOF_COUNT];
+        frames.accumulate_wrenches(&wrenches, &mut got);
+        let scale = points.iter().map(|(_, _, v)| v.length()).sum::<f64>() * 1e3;
+        for j in 0..DOF_COUNT {
+            prop_assert!((got[j] - expected[j]).abs() <= 1e-12 * scale, "dof {}: {} vs {}", j, got[j], expected[j]);
+        }
+    }
 
     #[test]
     fn jacobian_matches_central_differences(pose in in_limit_pose(), seg in segment(), local in local_point(), left in any::<bool>()) {

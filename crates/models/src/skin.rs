@@ -9,7 +9,7 @@
 //! blends smoothly between the two bones and no vertex follows a neighbouring finger.
 
 use glam::{DAffine3, DVec3};
-use mlfm_kinematics::{DOF_COUNT, Dof, HandFrames, HandKinematics, HandPose, SEGMENT_COUNT, Segment};
+use mlfm_kinematics::{DOF_COUNT, Dof, HandFrames, HandKinematics, HandPose, SEGMENT_COUNT, Segment, SegmentWrenches};
 
 use crate::implicit::{HandField, PALM_GROUP, ellipsoid_distance, surface_nets};
 use crate::{EllipsoidModel, Error, PosedEllipsoids, TriangleMesh};
@@ -182,6 +182,24 @@ impl SkinModel {
             let s = inf.segments[k];
             let p = skinned.transforms[s.index()].transform_point3(rest);
             frames.jacobian_at(s, p).accumulate_transpose(r * inf.weights[k], gradient);
+        }
+    }
+
+    /// [`SkinModel::accumulate_vertex_gradient`] into per-segment sums, which
+    /// [`HandFrames::accumulate_wrenches`] turns into the gradient once for all vertices added.
+    pub fn accumulate_vertex_wrench(
+        &self,
+        skinned: &SkinnedMesh,
+        vertex: usize,
+        r: DVec3,
+        wrenches: &mut SegmentWrenches,
+    ) {
+        let inf = &self.influences[vertex];
+        let rest = self.rest.vertices[vertex];
+        for k in 0..inf.count {
+            let s = inf.segments[k];
+            let p = skinned.transforms[s.index()].transform_point3(rest);
+            wrenches.add(s, p, r * inf.weights[k]);
         }
     }
 }

@@ -2,7 +2,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use glam::{DVec3, DVec4};
-use mlfm_kinematics::{DOF_COUNT, Dof, Finger, HandPose, HandShape, JointLimits};
+use mlfm_kinematics::{DOF_COUNT, Dof, Finger, HandPose, HandShape, JointLimits, SegmentWrenches};
 use mlfm_models::{
     HandModel, PLANE_LABEL, PinholeCamera, Plane, Projection, Scene, SilhouetteParams, SkinQuery, render,
     visible_silhouette_into,
@@ -127,6 +127,20 @@ proptest! {
             norm2 += fd.length_squared();
         }
         prop_assert!((err2 / norm2).sqrt() < 1e-6);
+        // the same Jacobian's transpose through per-segment wrenches, for a few vertices at once
+        let r = DVec3::new(0.3, -1.2, 0.7);
+        let picks = [v, (v + 311) % m.skin.rest.vertices.len(), (v + 977) % m.skin.rest.vertices.len()];
+        let mut wrenches = SegmentWrenches::default();
+        let mut expected = [0.0; DOF_COUNT];
+        for k in picks {
+            m.skin.accumulate_vertex_gradient(&frames, &skinned, k, r, &mut expected);
+            m.skin.accumulate_vertex_wrench(&skinned, k, r, &mut wrenches);
+        }
+        let mut got = [0.0; DOF_COUNT];
+        frames.accumulate_wrenches(&wrenches, &mut got);
+        for j in 0..DOF_COUNT {
+            prop_assert!((got[j] - expected[j]).abs() <= 1e-9 * (1.0 + expected[j].abs()), "dof {}: {} vs {}", j, got[j], expected[j]);
+        }
     }
 
     #[test]

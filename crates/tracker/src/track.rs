@@ -37,7 +37,9 @@ use std::time::Instant;
 
 use glam::{DMat3, DVec2, DVec3};
 use mlfm_features::{FeatureExtractor, FeatureParams, Features, SurfacePlane};
-use mlfm_kinematics::{DOF_COUNT, Dof, Finger, HandFrames, HandPose, JointLimits, PinholeCamera, Segment};
+use mlfm_kinematics::{
+    DOF_COUNT, Dof, Finger, HandFrames, HandPose, JointLimits, PinholeCamera, Segment, SegmentWrenches,
+};
 use mlfm_models::{
     HandModel, PosedEllipsoids, SilhouetteParams, SilhouettePoint, SkinQuery, SkinnedMesh, SurfaceHit,
     visible_silhouette_into,
@@ -223,6 +225,8 @@ struct MultiLevel<'a> {
     ellipsoids: PosedEllipsoids,
     outline: Vec<SilhouettePoint>,
     grid: PixelGrid,
+    /// The state `frames` and `skinned` were computed for (NaN before the first [`MultiLevel::set`]).
+    state: [f64; DOF_COUNT],
 }
 
 /// Image points bucketed in square cells, for exact nearest-point queries that look at the 3×3
@@ -379,6 +383,7 @@ impl<'a> MultiLevel<'a> {
             ellipsoids: PosedEllipsoids::default(),
             outline: Vec::new(),
             grid: PixelGrid::default(),
+            state: [f64::NAN; DOF_COUNT],
         }
     }
 }
@@ -392,12 +397,18 @@ fn distal(finger: Finger) -> Segment {
 
 impl MultiLevel<'_> {
     fn set(&mut self, x: &[f64]) {
+        // SCG asks for the value and the gradient at one point in separate calls, and again after each
+        // re-pairing: the frames and the skin depend on the state alone
+        if self.state.as_slice() == x {
+            return;
+        }
         let mut pose = HandPose::default();
         pose.0.copy_from_slice(x);
         self.model.kinematics.forward_into(&pose, &mut self.frames);
         if self.weights.surface > 0.0 || self.weights.depth > 0.0 {
             self.model.skin.skin_into(&self.frames, &mut self.skinned);
         }
+        self.state = pose.0;
     }
 
     /// Huber cost and its derivative over e (divided by e: the factor on the residual vector).
@@ -506,7 +517,7 @@ impl MultiLevel<'_> {
         pairs.iter().map(|p| self.rho(self.residual(p).1.length()).0).sum::<f64>() / pairs.len().max(1) as f64
     }
 
-    fn pairs_gradient(&self, pairs: &[SilPair], weight: f64, grad: &mut [f64; DOF_COUNT]) {
+    fn pairs_gradient(&self, pairs: &[SilPair], weight: f64, wrenches: &mut SegmentWrenches) {
         let scale = weight / pairs.len().max(1) as f64;
         for pair in pairs {
             let (q, r) = self.residual(pair);
@@ -516,7 +527,7 @@ impl MultiLevel<'_> {
                 Some(_) => r,
                 None => DVec3::new(r.x, r.y, -pair.ray.x * r.x - pair.ray.y * r.y),
             } * (d * scale);
-            self.frames.jacobian_at(pair.segment, q).accumulate_transpose(dq, grad);
+            wrenches.add(pair.segment, q, dq);
         }
     }
 
@@ -635,12 +646,14 @@ impl Objective for MultiLevel<'_> {
         for i in 0..DOF_COUNT {
             grad[i] = 2.0 * self.prior[i] * (x[i] - self.prediction.0[i]);
         }
+        // every term's Jᵀ r gathered per segment, the chains walked once at the end
+        let mut wrenches = SegmentWrenches::default();
         let w = self.weights;
         if w.tips > 0.0 && !self.tip_pairs.is_empty() {
-            self.pairs_gradient(&self.tip_pairs, w.tips, &mut grad);
+            self.pairs_gradient(&self.tip_pairs, w.tips, &mut wrenches);
         }
         if w.silhouette > 0.0 && !self.sil_pairs.is_empty() {
-            self.pairs_gradient(&self.sil_pairs, w.silhouette, &mut grad);
+            self.pairs_gradient(&self.sil_pairs, w.silhouette, &mut wrenches);
         }
         if w.depth > 0.0 && !self.depth_pairs.is_empty() {
             let scale = w.depth / self.depth_pairs.len() as f64;
@@ -648,12 +661,12 @@ impl Objective for MultiLevel<'_> {
                 let e = self.skinned.vertices[*k as usize].z - d;
                 let (_, f) = self.rho(e.abs());
                 let r = DVec3::new(0.0, 0.0, e * f * scale);
-                self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, *k as usize, r, &mut grad);
+                self.model.skin.accumulate_vertex_wrench(&self.skinned, *k as usize, r, &mut wrenches);
             }
         }
         if w.free > 0.0 && !self.free_pairs.is_empty() {
             let weight = w.free * self.free_pairs.len() as f64 / self.outline.len().max(1) as f64;
-            self.pairs_gradient(&self.free_pairs, weight, &mut grad);
+            self.pairs_gradient(&self.free_pairs, weight, &mut wrenches);
         }
         if w.surface > 0.0 && !self.surface_pairs.is_empty() {
             let scale = w.surface / self.surface_pairs.len() as f64;
@@ -661,9 +674,10 @@ impl Objective for MultiLevel<'_> {
                 let e = self.plane_residual(*m, pair);
                 let (_, d) = self.rho(e.abs());
                 let r = pair.1 * (e * d * scale);
-                self.model.skin.accumulate_vertex_gradient(&self.frames, &self.skinned, pair.0 as usize, r, &mut grad);
+                self.model.skin.accumulate_vertex_wrench(&self.skinned, pair.0 as usize, r, &mut wrenches);
             }
         }
+        self.frames.accumulate_wrenches(&wrenches, &mut grad);
         g.copy_from_slice(&grad);
     }
 }
