@@ -507,7 +507,9 @@ impl Segmenter {
     }
 
     /// Cuts a forearm entering from the image border at the wrist: the palm's centre and radius are the
-    /// maximum of the mask's chamfer distance transform (the largest inscribed disc, which is the palm's);
+    /// maximum over the mask of a chamfer distance transform to what is measured not to stand above the
+    /// plane, within the mask's box (the largest inscribed disc, which is the palm's; dropouts and the
+    /// rims the majority filter cleared around them do not end it);
     /// the arm's axis runs from there to the mean of the mask's border pixels; pixels beyond the line
     /// across that axis at `wrist_of_palm_radius` palm radii are removed. Returns whether it ran (and so
     /// used `labels` as scratch: the component must be taken again).
@@ -553,9 +555,24 @@ impl Segmenter {
         const FAR: u32 = u32::MAX / 2;
         for y in 0..rh {
             let row = &self.mask[(rect.y0 + y) * w + rect.x0..=(rect.y0 + y) * w + rect.x1];
+            let depth_row = &depth[(rect.y0 + y) * w + rect.x0..=(rect.y0 + y) * w + rect.x1];
             let out = &mut self.labels[(y + 1) * pw + 1..(y + 1) * pw + 1 + rw];
-            for (d, m) in out.iter_mut().zip(row) {
-                *d = if *m != 0 { FAR } else { 0 };
+            // distances to what is measured not to stand above the desk: neither a dropout nor the
+            // rim the majority filter cleared around it says the hand ends there (a palm whose
+            // dropouts run into one another and out to its outline stays open to the fill, and would
+            // lose to the arm)
+            let v = rect.y0 + y;
+            let (lo, hi) = (self.params.min_depth_mm, self.params.max_depth_mm);
+            let low = &self.low[v * w + rect.x0..=v * w + rect.x1];
+            let high = &self.high[v * w + rect.x0..=v * w + rect.x1];
+            let kind = self.row_kinds[v];
+            for (k, ((d, m), z)) in out.iter_mut().zip(row).zip(depth_row).enumerate() {
+                let stands = match kind {
+                    RowKind::EndsAtFar => *z >= low[k] && *z <= hi,
+                    RowKind::StartsAtNear => *z >= lo && *z <= high[k],
+                    RowKind::General => *z >= low[k] && *z <= high[k],
+                };
+                *d = if *m != 0 || *z == 0 || stands { FAR } else { 0 };
             }
             // the forward pass sees no right neighbour: the image's edge there is background
             out[rw - 1] = out[rw - 1].min(3);
@@ -616,9 +633,10 @@ impl Segmenter {
             // depth (a dropout the fill or the majority filter joined) takes the nearest measured one
             // to its right in the row (a palm full of dropouts must not lose to the arm)
             let mut measured = 0u16;
+            let mask_row = &self.mask[(rect.y0 + y - 1) * image_width + rect.x0..][..rw];
             for x in (1..=rw).rev() {
                 let v = row[x];
-                if v == 0 {
+                if v == 0 || mask_row[x - 1] == 0 {
                     continue;
                 }
                 if depth_row[x - 1] != 0 {

@@ -81,7 +81,10 @@ fn largest(mask: &[u8], w: usize, h: usize) -> Vec<u8> {
 }
 
 /// The previous implementation's forearm cut, over the whole image.
-fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm_radius: f64) {
+/// `stands`: the thresholded pixels (before the majority vote); the distances run to pixels inside the
+/// component's box that are measured and do not stand above the plane (dropouts, and what stands
+/// above it but is not the component, are passed through), and to everything outside the box.
+fn cut_forearm(mask: &mut [u8], stands: &[u8], depth: &[u16], w: usize, h: usize, wrist_of_palm_radius: f64) {
     let on_border = |i: usize| {
         let (x, y) = (i % w, i / w);
         x == 0 || y == 0 || x + 1 == w || y + 1 == h
@@ -97,7 +100,19 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
     if nb == 0 {
         return;
     }
-    let mut d: Vec<u32> = mask.iter().map(|m| if *m != 0 { u32::MAX / 2 } else { 0 }).collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+    for (i, m) in mask.iter().enumerate() {
+        if *m != 0 {
+            (x0, y0, x1, y1) = (x0.min(i % w), y0.min(i / w), x1.max(i % w), y1.max(i / w));
+        }
+    }
+    let in_box = |i: usize| (x0..=x1).contains(&(i % w)) && (y0..=y1).contains(&(i / w));
+    let mut d: Vec<u32> = (0..w * h)
+        .map(|i| {
+            let open = mask[i] != 0 || depth[i] == 0 || stands[i] != 0;
+            if in_box(i) && open { u32::MAX / 2 } else { 0 }
+        })
+        .collect();
     for y in 0..h {
         for x in 0..w {
             let i = y * w + x;
@@ -133,9 +148,6 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
             if d[i] == 0 {
                 continue;
             }
-            if depth[i] != 0 {
-                measured = depth[i];
-            }
             let mut v = d[i];
             if x + 1 == w || y + 1 == h {
                 v = v.min(3);
@@ -153,6 +165,12 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
                 }
             }
             d[i] = v;
+            if mask[i] == 0 {
+                continue;
+            }
+            if depth[i] != 0 {
+                measured = depth[i];
+            }
             let mm = v as f64 * measured.max(1) as f64;
             if mm > best_mm && (x as f64 - ex).hypot(y as f64 - ey) > 2.0 * v as f64 / 3.0 {
                 best_mm = mm;
@@ -178,13 +196,14 @@ fn cut_forearm(mask: &mut [u8], depth: &[u16], w: usize, h: usize, wrist_of_palm
 
 fn reference(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>, params: &SegmentParams) -> Vec<u8> {
     let (w, h) = (camera.width, camera.height);
-    let mut mask = threshold(depth, camera, plane, params);
+    let stands = threshold(depth, camera, plane, params);
+    let mut mask = stands.clone();
     if params.majority_filter && w >= 3 && h >= 3 {
         mask = majority(&mask, w, h);
     }
     mask = largest(&mask, w, h);
     if params.cut_forearm && mask.iter().any(|m| *m != 0) {
-        cut_forearm(&mut mask, depth, w, h, params.wrist_of_palm_radius);
+        cut_forearm(&mut mask, &stands, depth, w, h, params.wrist_of_palm_radius);
         mask = largest(&mask, w, h);
     }
     mask
