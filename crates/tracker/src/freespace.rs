@@ -7,7 +7,7 @@
 //! two-pass propagation of nearest seeds over the 8-neighbourhood (Danielsson's 8SSEDT; exact up to
 //! rare sub-pixel cases).
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use mlfm_features::SurfacePlane;
 use mlfm_kinematics::PinholeCamera;
 
@@ -72,13 +72,15 @@ impl FreeSpace {
         self.seeds.clear();
         self.seeds.resize(pw * (h + 2), [FAR, FAR]);
         let mut any = false;
+        // the camera rays' x and y per column and per row (what `unproject` computes, hoisted)
+        let column_rays: Vec<f64> = (0..w).map(|x| ((x0 + x) as f64 - camera.cx) / camera.fx).collect();
         for y in 0..h {
             let v = y0 + y;
+            let ray_y = (v as f64 - camera.cy) / camera.fy;
             let row = &depth[v * camera.width + x0..][..w];
             let out = &mut self.seeds[(y + 1) * pw + 1..][..w];
-            for (x, (z, s)) in row.iter().zip(out.iter_mut()).enumerate() {
-                let occupied =
-                    *z == 0 || plane.height(camera.unproject((x0 + x) as f64, v as f64, *z as f64)) > above_plane_mm;
+            for (x, ((z, s), ray_x)) in row.iter().zip(out.iter_mut()).zip(&column_rays).enumerate() {
+                let occupied = *z == 0 || plane.height(DVec3::new(*ray_x, ray_y, 1.0) * f64::from(*z)) > above_plane_mm;
                 if occupied {
                     *s = [x as i32, y as i32];
                     any = true;
@@ -160,7 +162,6 @@ impl FreeSpace {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DVec3;
 
     #[test]
     fn nearest_occupied_pixel_is_exact_on_a_block() {
