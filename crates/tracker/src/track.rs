@@ -96,6 +96,11 @@ pub struct TrackerParams {
     /// unmeasured pixels. They still count as fingers seen in the score and the starts
     /// (docs/TRACKER.md).
     pub backed_tips_only: bool,
+    /// Weight of a prior tying each finger's DIP flexion to two thirds of its PIP flexion (mm² per
+    /// rad²; the coupling of natural flexion, Rijpkema & Girard 1991, Lee & Kunii 1995): where a
+    /// pressing finger's distal phalanx hides under its middle one, nothing else says how it bends
+    /// (docs/TRACKER.md). 0: none.
+    pub dip_pip_coupling: f64,
 }
 
 impl Default for TrackerParams {
@@ -118,6 +123,7 @@ impl Default for TrackerParams {
             min_hand_pixels: 1500,
             whole_contour: false,
             backed_tips_only: true,
+            dip_pip_coupling: 30.0,
         }
     }
 }
@@ -220,6 +226,8 @@ struct MultiLevel<'a> {
     nearest: Vec<u32>,
     prediction: HandPose,
     prior: [f64; DOF_COUNT],
+    /// Weight of the DIP–PIP coupling prior (mm² per rad²; [`TrackerParams::dip_pip_coupling`]).
+    coupling: f64,
     frames: HandFrames,
     skinned: SkinnedMesh,
     ellipsoids: PosedEllipsoids,
@@ -378,6 +386,7 @@ impl<'a> MultiLevel<'a> {
             nearest: Vec::new(),
             prediction,
             prior,
+            coupling: 0.0,
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
             ellipsoids: PosedEllipsoids::default(),
@@ -600,7 +609,35 @@ impl MultiLevel<'_> {
     }
 
     fn prior_value(&self, x: &[f64]) -> f64 {
-        x.iter().zip(&self.prediction.0).zip(&self.prior).map(|((a, b), w)| w * (a - b) * (a - b)).sum()
+        let temporal: f64 =
+            x.iter().zip(&self.prediction.0).zip(&self.prior).map(|((a, b), w)| w * (a - b) * (a - b)).sum();
+        let c = self.coupling;
+        let coupling: f64 = if c > 0.0 {
+            COUPLED
+                .iter()
+                .map(|(pip, dip)| {
+                    let e = x[dip.index()] - DIP_OF_PIP * x[pip.index()];
+                    c * e * e
+                })
+                .sum()
+        } else {
+            0.0
+        };
+        temporal + coupling
+    }
+
+    fn prior_gradient(&self, x: &[f64], grad: &mut [f64; DOF_COUNT]) {
+        for i in 0..DOF_COUNT {
+            grad[i] = 2.0 * self.prior[i] * (x[i] - self.prediction.0[i]);
+        }
+        let c = self.coupling;
+        if c > 0.0 {
+            for (pip, dip) in COUPLED {
+                let e = x[dip.index()] - DIP_OF_PIP * x[pip.index()];
+                grad[dip.index()] += 2.0 * c * e;
+                grad[pip.index()] -= 2.0 * c * e * DIP_OF_PIP;
+            }
+        }
     }
 }
 
@@ -643,9 +680,7 @@ impl Objective for MultiLevel<'_> {
     fn gradient(&mut self, x: &[f64], g: &mut [f64]) {
         self.set(x);
         let mut grad = [0.0; DOF_COUNT];
-        for i in 0..DOF_COUNT {
-            grad[i] = 2.0 * self.prior[i] * (x[i] - self.prediction.0[i]);
-        }
+        self.prior_gradient(x, &mut grad);
         // every term's Jᵀ r gathered per segment, the chains walked once at the end
         let mut wrenches = SegmentWrenches::default();
         let w = self.weights;
@@ -681,6 +716,17 @@ impl Objective for MultiLevel<'_> {
         g.copy_from_slice(&grad);
     }
 }
+
+/// The fingers' PIP and DIP flexions, which the coupling prior ties.
+const COUPLED: [(Dof, Dof); 4] = [
+    (Dof::IndexPipFlexion, Dof::IndexDipFlexion),
+    (Dof::MiddlePipFlexion, Dof::MiddleDipFlexion),
+    (Dof::RingPipFlexion, Dof::RingDipFlexion),
+    (Dof::LittlePipFlexion, Dof::LittleDipFlexion),
+];
+
+/// DIP flexion about two thirds of PIP flexion (Rijpkema & Girard 1991; Lee & Kunii 1995).
+const DIP_OF_PIP: f64 = 2.0 / 3.0;
 
 /// An objective over variables scaled by `scale` (y = x ⊙ scale).
 struct Scaled<'a> {
@@ -1092,6 +1138,7 @@ impl Tracker {
         };
         let mut objective =
             MultiLevel::new(&self.model, &self.camera, data, weights, self.params.huber_mm, tips, *prediction, prior);
+        objective.coupling = self.params.dip_pip_coupling;
         let x = *x0;
         objective.set(&x);
         objective.repair();
@@ -1363,6 +1410,8 @@ mod tests {
             };
             let mut o =
                 MultiLevel::new(&tracker.model, &tracker.camera, data, weights, 5.0, &tips, pose, [1.0; DOF_COUNT]);
+            // the coupling prior too (the pose's fingers are bent away from it)
+            o.coupling = 30.0;
             let x = pose.0;
             o.set(&x);
             o.repair();
