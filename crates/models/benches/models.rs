@@ -106,6 +106,14 @@ fn build_skin_query(bencher: divan::Bencher) {
     });
 }
 
+/// The whole model from a hand shape: the skeleton, the ellipsoids and the skin meshed from their blended
+/// field (what `mlfm track` pays once per hand length it tries).
+#[divan::bench(sample_count = 10)]
+fn build_hand_model(bencher: divan::Bencher) {
+    let shape = HandShape::default();
+    bencher.bench_local(|| HandModel::new(black_box(&shape)).map(|m| m.skin.rest.vertices.len()));
+}
+
 fn desk_scene(f: &Fixture) -> Scene {
     Scene::default()
         .with_skin(&f.model.skin, &f.skinned)

@@ -62,7 +62,12 @@ pub(crate) const PALM_GROUP: [Segment; 6] = [
 
 impl HandField<'_> {
     pub(crate) fn value(&self, p: DVec3) -> f64 {
-        let d = |s: Segment| ellipsoid_distance(&self.ellipsoids.items[s.index()], p);
+        // each ellipsoid's distance once (the metacarpals take part in the palm and in their finger)
+        let mut distances = [f64::INFINITY; mlfm_kinematics::SEGMENT_COUNT];
+        for (d, e) in distances.iter_mut().zip(&self.ellipsoids.items) {
+            *d = ellipsoid_distance(e, p);
+        }
+        let d = |s: Segment| distances[s.index()];
         let palm = PALM_GROUP.iter().map(|s| d(*s)).reduce(|a, b| smin(a, b, self.k_palm)).unwrap_or(f64::INFINITY);
         Finger::ALL
             .iter()
@@ -95,7 +100,8 @@ pub struct TriangleMesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
-/// Meshes the zero level of `field` inside the box `[lo, hi]` with cells of size `h`.
+/// Meshes the zero level of `field` inside the box `[lo, hi]` with cells of size `h`: each vertex at the
+/// mean of its cell's edge crossings (linear interpolation; [`project_onto_surface`] refines them).
 pub(crate) fn surface_nets(field: &HandField<'_>, lo: DVec3, hi: DVec3, h: f64) -> TriangleMesh {
     let dims = ((hi - lo) / h).ceil().as_uvec3() + glam::UVec3::splat(1);
     let (nx, ny, nz) = (dims.x as usize, dims.y as usize, dims.z as usize);
@@ -193,8 +199,14 @@ pub(crate) fn surface_nets(field: &HandField<'_>, lo: DVec3, hi: DVec3, h: f64) 
             }
         }
     }
-    // pull every vertex onto the surface (two Newton steps along the field's gradient), never further
-    // than a quarter cell so no triangle folds
+    mesh
+}
+
+/// Pulls every vertex of a mesh from [`surface_nets`] with cells of size `h` onto the field's zero level
+/// (two Newton steps along the field's gradient), never further than a quarter cell so no triangle
+/// folds. Separate from the meshing, which may be repeated for another cell size, because it costs as
+/// much as it and the topology does not depend on it.
+pub(crate) fn project_onto_surface(field: &HandField<'_>, mesh: &mut TriangleMesh, h: f64) {
     for v in &mut mesh.vertices {
         let start = *v;
         for _ in 0..2 {
@@ -209,7 +221,6 @@ pub(crate) fn surface_nets(field: &HandField<'_>, lo: DVec3, hi: DVec3, h: f64) 
             *v = start + moved.normalize() * 0.25 * h;
         }
     }
-    mesh
 }
 
 /// Makes every grid face and cell topologically unambiguous, so surface nets yields a 2-manifold: a face

@@ -11,7 +11,7 @@
 use glam::{DAffine3, DVec3};
 use mlfm_kinematics::{DOF_COUNT, Dof, HandFrames, HandKinematics, HandPose, SEGMENT_COUNT, Segment, SegmentWrenches};
 
-use crate::implicit::{HandField, PALM_GROUP, ellipsoid_distance, surface_nets};
+use crate::implicit::{HandField, PALM_GROUP, ellipsoid_distance, project_onto_surface, surface_nets};
 use crate::{EllipsoidModel, Error, PosedEllipsoids, TriangleMesh};
 
 /// At most this many segments influence a vertex.
@@ -107,6 +107,7 @@ impl SkinModel {
                 mesh.edge_defects()
             )));
         }
+        project_onto_surface(&field, &mut mesh, h);
         let tau = WEIGHT_FALLOFF_OF_BREADTH * hb;
         let influences = mesh.vertices.iter().map(|v| weights(&posed, *v, tau)).collect();
         let mut rest_inverse = [DAffine3::IDENTITY; SEGMENT_COUNT];
