@@ -86,13 +86,14 @@ pub fn visible_silhouette_into(
     // bounding spheres once per call: (centre, radius², nearest possible distance from the camera)
     let count = items.len().min(MAX_ELLIPSOIDS);
     let mut spheres = [(DVec3::ZERO, 0.0, 0.0); MAX_ELLIPSOIDS];
-    let mut cones = [(DVec3::Z, 0.0, 0.0); MAX_ELLIPSOIDS];
+    let mut cones = [(DVec3::Z, 0.0, 1.0, 0.0); MAX_ELLIPSOIDS];
     for k in 0..count {
         let (c, r) = items[k].bounding_sphere();
         spheres[k] = (c, r * r, c.length() - r);
         let d = c.length();
-        // direction to the centre, angular radius, farthest distance
-        cones[k] = (c / d.max(1e-12), (r / d.max(1e-12)).min(1.0).asin(), d + r);
+        // direction to the centre, sine and cosine of the angular radius, farthest distance
+        let sin = (r / d.max(1e-12)).min(1.0);
+        cones[k] = (c / d.max(1e-12), sin, (1.0 - sin * sin).sqrt(), d + r);
     }
     for (i, e) in items.iter().enumerate() {
         if params.skip.contains(&e.spec.segment) {
@@ -124,10 +125,13 @@ pub fn visible_silhouette_into(
             }
             let can_hide = match params.projection {
                 Projection::Perspective => {
-                    let (di, ai, far_i) = cones[i.min(count - 1)];
-                    let (dj, aj, _) = cones[j];
-                    let angle = di.dot(dj).clamp(-1.0, 1.0).acos();
-                    angle <= ai + aj + 1e-9 && spheres[j].2 < far_i
+                    // the angle between the axes at most the sum of the angular radii: its cosine at
+                    // least cos(a_i + a_j) (any angle when that sum reaches π)
+                    let (di, sin_i, cos_i, far_i) = cones[i.min(count - 1)];
+                    let (dj, sin_j, cos_j, _) = cones[j];
+                    let cos_sum = cos_i * cos_j - sin_i * sin_j;
+                    let sum_below_pi = sin_i * cos_j + cos_i * sin_j > 0.0 || cos_sum > 0.0;
+                    (!sum_below_pi || di.dot(dj) >= cos_sum - 1e-9) && spheres[j].2 < far_i
                 }
                 Projection::Orthographic { .. } => {
                     let (ci, ri2, _) = spheres[i.min(count - 1)];

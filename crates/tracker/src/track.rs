@@ -228,6 +228,8 @@ struct MultiLevel<'a> {
     prior: [f64; DOF_COUNT],
     /// Weight of the DIP–PIP coupling prior (mm² per rad²; [`TrackerParams::dip_pip_coupling`]).
     coupling: f64,
+    /// +1 when the skin's triangles wind outward, −1 inward (skinning keeps it: from the rest mesh)
+    orientation: f64,
     frames: HandFrames,
     skinned: SkinnedMesh,
     ellipsoids: PosedEllipsoids,
@@ -237,17 +239,23 @@ struct MultiLevel<'a> {
     state: [f64; DOF_COUNT],
 }
 
-/// Image points bucketed in square cells, for exact nearest-point queries that look at the 3×3
-/// cells around the query first and at everything only when those hold nothing near enough.
+/// Image points bucketed in square cells, for exact nearest-point queries: the query's own cell, then
+/// rings of cells around it whose boxes lie nearer than the best so far, until every cell not yet
+/// searched lies farther.
 #[derive(Debug, Clone, Default)]
 struct PixelGrid {
-    points: Vec<(DVec2, usize)>,
     origin: DVec2,
     cols: usize,
     rows: usize,
-    /// start of each cell's run in `sorted` (len cells + 1)
-    starts: Vec<usize>,
-    sorted: Vec<usize>,
+    /// start of each cell's run in `cell_points` (len cells + 1)
+    starts: Vec<u32>,
+    /// the points in cell order (in their original order within a cell)
+    cell_points: Vec<DVec2>,
+    /// the original index of each of `cell_points`
+    cell_ids: Vec<u32>,
+    /// building scratch: the present points with their index and cell
+    scratch: Vec<(DVec2, u32, u32)>,
+    fill: Vec<u32>,
 }
 
 impl PixelGrid {
@@ -255,16 +263,18 @@ impl PixelGrid {
 
     /// Indexes the present points (`None` entries are skipped but keep their index).
     fn build(&mut self, points: impl Iterator<Item = Option<DVec2>>) {
-        self.points.clear();
-        self.points.extend(points.enumerate().filter_map(|(i, p)| p.filter(|p| p.is_finite()).map(|p| (p, i))));
+        self.scratch.clear();
+        self.scratch
+            .extend(points.enumerate().filter_map(|(i, p)| p.filter(|p| p.is_finite()).map(|p| (p, i as u32, 0))));
         let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-        for (p, _) in &self.points {
+        for (p, _, _) in &self.scratch {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
         self.starts.clear();
-        self.sorted.clear();
-        if self.points.is_empty() {
+        self.cell_points.clear();
+        self.cell_ids.clear();
+        if self.scratch.is_empty() {
             self.cols = 0;
             self.rows = 0;
             return;
@@ -272,60 +282,91 @@ impl PixelGrid {
         self.origin = lo;
         self.cols = (((hi.x - lo.x) / Self::CELL) as usize + 1).min(4096);
         self.rows = (((hi.y - lo.y) / Self::CELL) as usize + 1).min(4096);
-        let cell_of = |p: DVec2, o: DVec2, cols: usize, rows: usize| {
-            let c = (((p.x - o.x) / Self::CELL) as usize).min(cols - 1);
-            let r = (((p.y - o.y) / Self::CELL) as usize).min(rows - 1);
-            r * cols + c
-        };
         self.starts.resize(self.cols * self.rows + 1, 0);
-        for (p, _) in &self.points {
-            self.starts[cell_of(*p, self.origin, self.cols, self.rows) + 1] += 1;
+        for (p, _, cell) in &mut self.scratch {
+            let c = (((p.x - lo.x) / Self::CELL) as usize).min(self.cols - 1);
+            let r = (((p.y - lo.y) / Self::CELL) as usize).min(self.rows - 1);
+            *cell = (r * self.cols + c) as u32;
+            self.starts[*cell as usize + 1] += 1;
         }
         for i in 1..self.starts.len() {
             self.starts[i] += self.starts[i - 1];
         }
-        let mut fill = self.starts.clone();
-        self.sorted.resize(self.points.len(), 0);
-        for (k, (p, _)) in self.points.iter().enumerate() {
-            let c = cell_of(*p, self.origin, self.cols, self.rows);
-            self.sorted[fill[c]] = k;
-            fill[c] += 1;
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.starts);
+        self.cell_points.resize(self.scratch.len(), DVec2::ZERO);
+        self.cell_ids.resize(self.scratch.len(), 0);
+        for (p, i, cell) in &self.scratch {
+            let at = &mut self.fill[*cell as usize];
+            self.cell_points[*at as usize] = *p;
+            self.cell_ids[*at as usize] = *i;
+            *at += 1;
         }
     }
 
-    /// The original index of the point nearest `q`.
+    /// The original index of the point nearest `q` (the first of equally near ones in a cell).
     fn nearest(&self, q: DVec2) -> Option<usize> {
-        if self.points.is_empty() {
+        if self.cell_points.is_empty() {
             return None;
         }
         let rel = (q - self.origin) / Self::CELL;
-        let (c0, r0) = (rel.x.floor() as i64, rel.y.floor() as i64);
-        let mut best: Option<(f64, usize)> = None;
-        for r in r0 - 1..=r0 + 1 {
-            for c in c0 - 1..=c0 + 1 {
-                if r < 0 || c < 0 || r >= self.rows as i64 || c >= self.cols as i64 {
-                    continue;
-                }
-                let cell = r as usize * self.cols + c as usize;
-                for k in &self.sorted[self.starts[cell]..self.starts[cell + 1]] {
-                    let d = self.points[*k].0.distance_squared(q);
-                    if best.is_none_or(|b| d < b.0) {
-                        best = Some((d, *k));
-                    }
+        let (cols, rows) = (self.cols as i64, self.rows as i64);
+        // the cell nearest q (q may lie outside the grid)
+        let c0 = (rel.x.floor() as i64).clamp(0, cols - 1);
+        let r0 = (rel.y.floor() as i64).clamp(0, rows - 1);
+        let (ox, oy) = (self.origin.x, self.origin.y);
+        let (mut best, mut best_at) = (f64::INFINITY, usize::MAX);
+        // scans cell (c, r) unless the grid ends there or its box lies farther than the best so far
+        let scan = |c: i64, r: i64, best: &mut f64, best_at: &mut usize| {
+            if r < 0 || c < 0 || r >= rows || c >= cols {
+                return;
+            }
+            let (x0, y0) = (ox + c as f64 * Self::CELL, oy + r as f64 * Self::CELL);
+            let dx = (x0 - q.x).max(q.x - (x0 + Self::CELL)).max(0.0);
+            let dy = (y0 - q.y).max(q.y - (y0 + Self::CELL)).max(0.0);
+            if dx * dx + dy * dy > *best {
+                return;
+            }
+            let cell = r as usize * self.cols + c as usize;
+            let run = self.starts[cell] as usize..self.starts[cell + 1] as usize;
+            for (k, p) in run.clone().zip(&self.cell_points[run]) {
+                let d = p.distance_squared(q);
+                if d < *best {
+                    (*best, *best_at) = (d, k);
                 }
             }
+        };
+        scan(c0, r0, &mut best, &mut best_at);
+        for ring in 1..=cols.max(rows) {
+            // the distance from q to the cells beyond the previous ring, on the sides where the grid
+            // goes on: nothing there can be nearer
+            let reach = ring - 1;
+            let mut beyond = f64::INFINITY;
+            if c0 - reach > 0 {
+                beyond = beyond.min(q.x - (ox + (c0 - reach) as f64 * Self::CELL));
+            }
+            if c0 + reach < cols - 1 {
+                beyond = beyond.min(ox + (c0 + reach + 1) as f64 * Self::CELL - q.x);
+            }
+            if r0 - reach > 0 {
+                beyond = beyond.min(q.y - (oy + (r0 - reach) as f64 * Self::CELL));
+            }
+            if r0 + reach < rows - 1 {
+                beyond = beyond.min(oy + (r0 + reach + 1) as f64 * Self::CELL - q.y);
+            }
+            if beyond == f64::INFINITY || best <= beyond * beyond {
+                break;
+            }
+            for c in c0 - ring..=c0 + ring {
+                scan(c, r0 - ring, &mut best, &mut best_at);
+                scan(c, r0 + ring, &mut best, &mut best_at);
+            }
+            for r in r0 - ring + 1..r0 + ring {
+                scan(c0 - ring, r, &mut best, &mut best_at);
+                scan(c0 + ring, r, &mut best, &mut best_at);
+            }
         }
-        // exact only when the best lies within the searched block's inner radius
-        let inside = rel.x >= 0.0 && rel.y >= 0.0 && rel.x < self.cols as f64 && rel.y < self.rows as f64;
-        if !(inside && best.is_some_and(|b| b.0 <= Self::CELL * Self::CELL)) {
-            best = self
-                .points
-                .iter()
-                .enumerate()
-                .map(|(k, (p, _))| (p.distance_squared(q), k))
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-        }
-        best.map(|(_, k)| self.points[k].1)
+        self.cell_ids.get(best_at).map(|i| *i as usize)
     }
 }
 
@@ -387,6 +428,7 @@ impl<'a> MultiLevel<'a> {
             prediction,
             prior,
             coupling: 0.0,
+            orientation: model.skin.rest.volume().signum(),
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
             ellipsoids: PosedEllipsoids::default(),
@@ -553,9 +595,7 @@ impl MultiLevel<'_> {
                 self.normals[*k as usize] += n;
             }
         }
-        // outward: the mesh's orientation from its signed volume
-        let orientation: f64 =
-            tris.iter().map(|t| v[t[0] as usize].dot(v[t[1] as usize].cross(v[t[2] as usize]))).sum::<f64>().signum();
+        let orientation = self.orientation;
         for n in &mut self.normals {
             *n = n.normalize_or_zero() * orientation;
         }
