@@ -4,8 +4,10 @@
 //!
 //! **Not the tracker's hand.** The generating hand is perturbed from the default shape, seeded: hand
 //! length and breadth ×(1 ± 3 %) on top of `hand_scale`, every bone length ×(1 ± 6 %), every
-//! ellipsoid radius of the skin's blend ×(1 ± 8 %) (so the skin surface is another one), and the
-//! forearm is an extra ellipsoid the tracker's model does not have.
+//! ellipsoid radius of the skin's blend ×(1 ± 8 %) (so the skin surface is another one), every
+//! metacarpal rotated about its long axis by a constant CMC twist within half its joint range (index
+//! and middle ±2.5°, ring ±5°, little ±7.5°; the tracker's prior prefers none), and the forearm is an
+//! extra ellipsoid the tracker's model does not have.
 //!
 //! **Scene.** Camera 640×480, fx = fy = 575 px; the desk 450–550 mm away along the optical axis,
 //! tilted 15–25° (seeded); the keyboard of the sequence format lies on it, the typist toward the image
@@ -239,7 +241,13 @@ impl Synth {
         let hand = perturbed_model(&shape, &mut rng).map_err(|e| e.to_string())?;
         let rotation = DMat3::from_cols(-col, row, -up);
         let limits = JointLimits::default();
-        let mut planner = Planner { hand: &hand, limits: &limits, rotation, keyboard, up, rng, poses: Vec::new() };
+        // the metacarpals' rest rotations, from a stream of their own (the rest of the sequence stays
+        // as it was without them)
+        let mut twist_rng = Rng::new(params.seed ^ 0x0074_7769_7374);
+        let twists = [Dof::IndexCmcTwist, Dof::MiddleCmcTwist, Dof::RingCmcTwist, Dof::LittleCmcTwist]
+            .map(|d| 0.5 * twist_rng.range(limits.lower[d.index()], limits.upper[d.index()]));
+        let mut planner =
+            Planner { hand: &hand, limits: &limits, rotation, keyboard, up, rng, twists, poses: Vec::new() };
         let events = planner.plan(&text, params)?;
         let poses = planner.poses;
         Ok(Synth {
@@ -424,6 +432,8 @@ struct Planner<'a> {
     keyboard: Keyboard,
     up: DVec3,
     rng: Rng,
+    /// CMC twists of index, middle, ring and little (rad), the same in every posture
+    twists: [f64; 4],
     poses: Vec<HandPose>,
 }
 
@@ -436,8 +446,9 @@ impl Planner<'_> {
     fn posture(&mut self) -> HandPose {
         let mut p = HandPose::default();
         p.set_rotation_vector(mlfm_kinematics::so3::log(self.rotation));
-        for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        for (k, f) in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little].into_iter().enumerate() {
             let d = f.first_dof();
+            p.0[d] = self.twists[k];
             p.0[d + 2] = 0.30 + self.rng.range(-0.04, 0.04);
             p.0[d + 3] = 0.55 + self.rng.range(-0.05, 0.05);
             p.0[d + 4] = 0.30 + self.rng.range(-0.05, 0.05);

@@ -101,6 +101,10 @@ pub struct TrackerParams {
     /// pressing finger's distal phalanx hides under its middle one, nothing else says how it bends
     /// (docs/TRACKER.md). 0: none.
     pub dip_pip_coupling: f64,
+    /// Weight of a prior keeping each finger's CMC twist near its rest (mm² per rad²): in typing the
+    /// metacarpals hardly rotate, and without it a curled little finger is fitted with a twisted
+    /// metacarpal and an abducted MCP instead of a flexed one (docs/TRACKER.md). 0: none.
+    pub cmc_twist_prior: f64,
 }
 
 impl Default for TrackerParams {
@@ -124,6 +128,7 @@ impl Default for TrackerParams {
             whole_contour: false,
             backed_tips_only: true,
             dip_pip_coupling: 30.0,
+            cmc_twist_prior: 30.0,
         }
     }
 }
@@ -228,6 +233,8 @@ struct MultiLevel<'a> {
     prior: [f64; DOF_COUNT],
     /// Weight of the DIP–PIP coupling prior (mm² per rad²; [`TrackerParams::dip_pip_coupling`]).
     coupling: f64,
+    /// Weight of the CMC twist prior (mm² per rad²; [`TrackerParams::cmc_twist_prior`]).
+    twist_prior: f64,
     /// +1 when the skin's triangles wind outward, −1 inward (skinning keeps it: from the rest mesh)
     orientation: f64,
     frames: HandFrames,
@@ -428,6 +435,7 @@ impl<'a> MultiLevel<'a> {
             prediction,
             prior,
             coupling: 0.0,
+            twist_prior: 0.0,
             orientation: model.skin.rest.volume().signum(),
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
@@ -663,7 +671,9 @@ impl MultiLevel<'_> {
         } else {
             0.0
         };
-        temporal + coupling
+        let t = self.twist_prior;
+        let twist: f64 = TWISTS.iter().map(|d| t * x[d.index()] * x[d.index()]).sum();
+        temporal + coupling + twist
     }
 
     fn prior_gradient(&self, x: &[f64], grad: &mut [f64; DOF_COUNT]) {
@@ -677,6 +687,9 @@ impl MultiLevel<'_> {
                 grad[dip.index()] += 2.0 * c * e;
                 grad[pip.index()] -= 2.0 * c * e * DIP_OF_PIP;
             }
+        }
+        for d in TWISTS {
+            grad[d.index()] += 2.0 * self.twist_prior * x[d.index()];
         }
     }
 }
@@ -756,6 +769,9 @@ impl Objective for MultiLevel<'_> {
         g.copy_from_slice(&grad);
     }
 }
+
+/// The fingers' CMC twists, which the twist prior keeps near the rest.
+const TWISTS: [Dof; 4] = [Dof::IndexCmcTwist, Dof::MiddleCmcTwist, Dof::RingCmcTwist, Dof::LittleCmcTwist];
 
 /// The fingers' PIP and DIP flexions, which the coupling prior ties.
 const COUPLED: [(Dof, Dof); 4] = [
@@ -1179,6 +1195,7 @@ impl Tracker {
         let mut objective =
             MultiLevel::new(&self.model, &self.camera, data, weights, self.params.huber_mm, tips, *prediction, prior);
         objective.coupling = self.params.dip_pip_coupling;
+        objective.twist_prior = self.params.cmc_twist_prior;
         let x = *x0;
         objective.set(&x);
         objective.repair();
@@ -1450,8 +1467,10 @@ mod tests {
             };
             let mut o =
                 MultiLevel::new(&tracker.model, &tracker.camera, data, weights, 5.0, &tips, pose, [1.0; DOF_COUNT]);
-            // the coupling prior too (the pose's fingers are bent away from it)
+            // the coupling and twist priors too (the pose's fingers are bent away from the coupling and
+            // the generator's metacarpals twisted)
             o.coupling = 30.0;
+            o.twist_prior = 30.0;
             let x = pose.0;
             o.set(&x);
             o.repair();
