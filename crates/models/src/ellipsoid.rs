@@ -168,7 +168,18 @@ impl PosedEllipsoid {
 
     /// The nearest ray parameter `t ∈ (t_min, t_max)` where `origin + t·dir` meets the surface.
     pub fn ray_hit(&self, origin: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
-        let o = self.unit_from_camera.transform_point3(origin);
+        self.unit_ray_hit(self.unit_from_camera.transform_point3(origin), dir, t_min, t_max)
+    }
+
+    /// [`PosedEllipsoid::ray_hit`] for a ray from the camera centre (the origin), whose start in the
+    /// unit frame is the translation of `unit_from_camera`: the same result without transforming it.
+    pub fn ray_hit_from_camera(&self, dir: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
+        self.unit_ray_hit(self.unit_from_camera.translation, dir, t_min, t_max)
+    }
+
+    /// The ray test with its origin `o` already in the unit frame.
+    #[inline]
+    fn unit_ray_hit(&self, o: DVec3, dir: DVec3, t_min: f64, t_max: f64) -> Option<f64> {
         let d = self.unit_from_camera.transform_vector3(dir);
         let a = d.length_squared();
         let b = o.dot(d);

@@ -197,6 +197,9 @@ fn hidden(
                 return false;
             }
         }
-        items[j].ray_hit(origin, dir, 0.0, 1.0 - 1e-9).is_some()
+        match projection {
+            Projection::Perspective => items[j].ray_hit_from_camera(dir, 0.0, 1.0 - 1e-9).is_some(),
+            Projection::Orthographic { .. } => items[j].ray_hit(origin, dir, 0.0, 1.0 - 1e-9).is_some(),
+        }
     })
 }
