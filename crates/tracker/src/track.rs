@@ -105,6 +105,11 @@ pub struct TrackerParams {
     /// metacarpals hardly rotate, and without it a curled little finger is fitted with a twisted
     /// metacarpal and an abducted MCP instead of a flexed one (docs/TRACKER.md). 0: none.
     pub cmc_twist_prior: f64,
+    /// Pair every surface sample with its nearest front-facing vertex by a full search at every
+    /// re-pairing. Off (the default), a sample walks the mesh from its last vertex to the nearest
+    /// front-facing vertex around it after a fit's first pairing, and only samples left farther than
+    /// the Huber radius, or whose vertex turned away, are searched again (docs/TRACKER.md).
+    pub exact_surface_pairs: bool,
 }
 
 impl Default for TrackerParams {
@@ -129,6 +134,7 @@ impl Default for TrackerParams {
             backed_tips_only: true,
             dip_pip_coupling: 30.0,
             cmc_twist_prior: 30.0,
+            exact_surface_pairs: false,
         }
     }
 }
@@ -228,13 +234,15 @@ struct MultiLevel<'a> {
     normals: Vec<DVec3>,
     front_vertices: Vec<DVec3>,
     front_index: Vec<u32>,
-    nearest: Vec<u32>,
     prediction: HandPose,
     prior: [f64; DOF_COUNT],
     /// Weight of the DIP–PIP coupling prior (mm² per rad²; [`TrackerParams::dip_pip_coupling`]).
     coupling: f64,
     /// Weight of the CMC twist prior (mm² per rad²; [`TrackerParams::cmc_twist_prior`]).
     twist_prior: f64,
+    /// The skin's vertex neighbours, for the samples' walk to their nearest vertex (none: exact pairing
+    /// every time).
+    adjacency: Option<&'a Adjacency>,
     /// +1 when the skin's triangles wind outward, −1 inward (skinning keeps it: from the rest mesh)
     orientation: f64,
     frames: HandFrames,
@@ -244,6 +252,43 @@ struct MultiLevel<'a> {
     grid: PixelGrid,
     /// The state `frames` and `skinned` were computed for (NaN before the first [`MultiLevel::set`]).
     state: [f64; DOF_COUNT],
+}
+
+/// Each vertex's neighbours along the mesh's edges (compressed rows).
+#[derive(Debug, Clone, Default)]
+struct Adjacency {
+    starts: Vec<u32>,
+    neighbours: Vec<u32>,
+}
+
+impl Adjacency {
+    fn new(vertices: usize, triangles: &[[u32; 3]]) -> Adjacency {
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 6);
+        for t in triangles {
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                pairs.push((a, b));
+                pairs.push((b, a));
+            }
+        }
+        pairs.retain(|(a, b)| (*a as usize) < vertices && (*b as usize) < vertices);
+        pairs.sort_unstable();
+        pairs.dedup();
+        let mut starts = vec![0u32; vertices + 1];
+        for (a, _) in &pairs {
+            starts[*a as usize + 1] += 1;
+        }
+        for i in 0..vertices {
+            starts[i + 1] += starts[i];
+        }
+        Adjacency { starts, neighbours: pairs.into_iter().map(|(_, b)| b).collect() }
+    }
+
+    fn neighbours(&self, k: usize) -> &[u32] {
+        match (self.starts.get(k), self.starts.get(k + 1)) {
+            (Some(&a), Some(&b)) => &self.neighbours[a as usize..b as usize],
+            _ => &[],
+        }
+    }
 }
 
 /// Image points bucketed in square cells, for exact nearest-point queries: the query's own cell, then
@@ -431,12 +476,12 @@ impl<'a> MultiLevel<'a> {
             normals: Vec::new(),
             front_vertices: Vec::new(),
             front_index: Vec::new(),
-            nearest: Vec::new(),
             prediction,
             prior,
             coupling: 0.0,
             twist_prior: 0.0,
             orientation: model.skin.rest.volume().signum(),
+            adjacency: None,
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
             ellipsoids: PosedEllipsoids::default(),
@@ -540,20 +585,60 @@ impl MultiLevel<'_> {
             // the nearest such vertex and costs its distance to the vertex's tangent plane (point to
             // plane: the vertex spacing leaves no bias and the surface can slide under the samples)
             self.compute_normals();
-            self.front_index.clear();
-            self.front_vertices.clear();
-            for (k, p) in self.skinned.vertices.iter().enumerate() {
-                if self.normals[k].dot(*p) < 0.0 {
-                    self.front_index.push(k as u32);
-                    self.front_vertices.push(*p);
+            let front = |k: usize, v: &[DVec3], n: &[DVec3]| n[k].dot(v[k]) < 0.0;
+            // after the first pairing of a fit each sample walks the mesh from its last vertex to the
+            // nearest front-facing one around it (the pose moves little between re-pairings); the
+            // samples whose vertex no longer faces the camera are paired exactly
+            let mut exact: Vec<usize> = Vec::new();
+            if let (Some(adjacency), true) = (self.adjacency, self.surface_pairs.len() == self.samples.len()) {
+                let (v, n) = (&self.skinned.vertices, &self.normals);
+                for (i, s) in self.samples.iter().enumerate() {
+                    let mut k = self.surface_pairs[i].0 as usize;
+                    if !front(k, v, n) {
+                        exact.push(i);
+                        continue;
+                    }
+                    let mut d = v[k].distance_squared(*s);
+                    loop {
+                        let mut next = k;
+                        for &m in adjacency.neighbours(k) {
+                            let m = m as usize;
+                            let dm = v[m].distance_squared(*s);
+                            if dm < d && front(m, v, n) {
+                                (d, next) = (dm, m);
+                            }
+                        }
+                        if next == k {
+                            break;
+                        }
+                        k = next;
+                    }
+                    if d > self.huber * self.huber {
+                        exact.push(i);
+                    }
+                    self.surface_pairs[i] = (k as u32, n[k]);
                 }
-            }
-            if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
-                query.nearest_vertices(self.samples, &mut self.nearest);
+            } else {
                 self.surface_pairs.clear();
-                for n in &self.nearest {
-                    let k = self.front_index[*n as usize];
-                    self.surface_pairs.push((k, self.normals[k as usize]));
+                self.surface_pairs.resize(self.samples.len(), (0, DVec3::ZERO));
+                exact.extend(0..self.samples.len());
+            }
+            if !exact.is_empty() {
+                self.front_index.clear();
+                self.front_vertices.clear();
+                for (k, p) in self.skinned.vertices.iter().enumerate() {
+                    if front(k, &self.skinned.vertices, &self.normals) {
+                        self.front_index.push(k as u32);
+                        self.front_vertices.push(*p);
+                    }
+                }
+                if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
+                    for i in exact {
+                        let k = self.front_index[query.nearest_vertex(self.samples[i]) as usize];
+                        self.surface_pairs[i] = (k, self.normals[k as usize]);
+                    }
+                } else {
+                    self.surface_pairs.clear();
                 }
             }
         }
@@ -932,12 +1017,14 @@ pub struct Tracker {
     recent_scores: std::collections::VecDeque<f64>,
     scale: [f64; DOF_COUNT],
     scg: Scg,
+    adjacency: Adjacency,
 }
 
 impl Tracker {
     /// A tracker for this model and camera.
     pub fn new(model: HandModel, camera: PinholeCamera, params: TrackerParams) -> Tracker {
         let scale = lever_arms(model.kinematics.shape());
+        let adjacency = Adjacency::new(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
         Tracker {
             extractor: FeatureExtractor::new(params.features.clone()),
             model,
@@ -953,6 +1040,7 @@ impl Tracker {
             recent_scores: Default::default(),
             scale,
             scg: Scg::new(DOF_COUNT),
+            adjacency,
         }
     }
 
@@ -1196,6 +1284,9 @@ impl Tracker {
             MultiLevel::new(&self.model, &self.camera, data, weights, self.params.huber_mm, tips, *prediction, prior);
         objective.coupling = self.params.dip_pip_coupling;
         objective.twist_prior = self.params.cmc_twist_prior;
+        if !self.params.exact_surface_pairs {
+            objective.adjacency = Some(&self.adjacency);
+        }
         let x = *x0;
         objective.set(&x);
         objective.repair();
@@ -1433,6 +1524,25 @@ mod tests {
             let d = |i: Option<usize>| i.and_then(|i| points[i]).map(|p| p.distance_squared(q));
             assert_eq!(d(found), d(brute), "query {q}");
         }
+    }
+
+    /// The mesh adjacency lists each edge's ends as each other's neighbours, once, and no vertex as its own.
+    #[test]
+    fn adjacency_lists_the_edges_both_ways() {
+        let model = HandModel::new(&HandShape::default()).unwrap();
+        let mesh = &model.skin.rest;
+        let adjacency = Adjacency::new(mesh.vertices.len(), &mesh.triangles);
+        for t in &mesh.triangles {
+            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                assert_eq!(adjacency.neighbours(a as usize).iter().filter(|n| **n == b).count(), 1);
+                assert_eq!(adjacency.neighbours(b as usize).iter().filter(|n| **n == a).count(), 1);
+            }
+        }
+        for k in 0..mesh.vertices.len() {
+            assert!(!adjacency.neighbours(k).contains(&(k as u32)));
+            assert!(!adjacency.neighbours(k).is_empty(), "vertex {k} has no neighbour");
+        }
+        assert!(adjacency.neighbours(mesh.vertices.len()).is_empty());
     }
 
     /// The multi-level objective's analytic gradient matches central differences (every term).
