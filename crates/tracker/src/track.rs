@@ -243,6 +243,8 @@ struct MultiLevel<'a> {
     /// The skin's vertex neighbours, for the samples' walk to their nearest vertex (none: exact pairing
     /// every time).
     adjacency: Option<&'a Adjacency>,
+    /// Re-pairing scratch: the samples to pair by a full search.
+    exact_samples: Vec<usize>,
     /// +1 when the skin's triangles wind outward, −1 inward (skinning keeps it: from the rest mesh)
     orientation: f64,
     frames: HandFrames,
@@ -482,6 +484,7 @@ impl<'a> MultiLevel<'a> {
             twist_prior: 0.0,
             orientation: model.skin.rest.volume().signum(),
             adjacency: None,
+            exact_samples: Vec::new(),
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
             ellipsoids: PosedEllipsoids::default(),
@@ -588,8 +591,10 @@ impl MultiLevel<'_> {
             let front = |k: usize, v: &[DVec3], n: &[DVec3]| n[k].dot(v[k]) < 0.0;
             // after the first pairing of a fit each sample walks the mesh from its last vertex to the
             // nearest front-facing one around it (the pose moves little between re-pairings); the
-            // samples whose vertex no longer faces the camera are paired exactly
-            let mut exact: Vec<usize> = Vec::new();
+            // samples whose vertex no longer faces the camera, or that are left beyond the Huber
+            // radius, are paired by a full search
+            let mut exact = std::mem::take(&mut self.exact_samples);
+            exact.clear();
             if let (Some(adjacency), true) = (self.adjacency, self.surface_pairs.len() == self.samples.len()) {
                 let (v, n) = (&self.skinned.vertices, &self.normals);
                 for (i, s) in self.samples.iter().enumerate() {
@@ -633,7 +638,7 @@ impl MultiLevel<'_> {
                     }
                 }
                 if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
-                    for i in exact {
+                    for &i in &exact {
                         let k = self.front_index[query.nearest_vertex(self.samples[i]) as usize];
                         self.surface_pairs[i] = (k, self.normals[k as usize]);
                     }
@@ -641,6 +646,7 @@ impl MultiLevel<'_> {
                     self.surface_pairs.clear();
                 }
             }
+            self.exact_samples = exact;
         }
         if self.weights.depth > 0.0 {
             self.pair_depth();
