@@ -7,7 +7,7 @@ use mlfm_kinematics::{Finger, PinholeCamera};
 
 use crate::curvature::{CurvatureParams, Extremum, ExtremumKind, k_curvature_extrema, k_for_area};
 use crate::lift::lift;
-use crate::{ContourTracer, Error, SegmentParams, Segmenter, SurfacePlane};
+use crate::{ContourTracer, Error, SegmentParams, Segmenter, SurfacePlane, WristCut};
 
 /// Settings of [`FeatureExtractor`].
 #[derive(Debug, Clone, PartialEq)]
@@ -31,6 +31,9 @@ pub struct FeatureParams {
     /// A fingertip's outline is backed ([`Fingertip::backed`]) when measured background lies within
     /// this many pixels of it.
     pub backing_radius_px: u32,
+    /// A peak or valley closer than this many k to the line the forearm was cut at is the cut's
+    /// corner, not a fingertip or a cleft.
+    pub wrist_margin_of_k: f64,
 }
 
 impl Default for FeatureParams {
@@ -45,6 +48,7 @@ impl Default for FeatureParams {
             samples: 256,
             sample_seed: 0x5eed,
             backing_radius_px: 4,
+            wrist_margin_of_k: 0.25,
         }
     }
 }
@@ -89,6 +93,8 @@ pub struct Features {
     pub filled_dropouts: bool,
     /// The typing surface.
     pub plane: Option<SurfacePlane>,
+    /// Where a forearm entering from the image border was cut off, if one was.
+    pub wrist: Option<WristCut>,
     /// The ordered hand contour.
     pub contour: Vec<(u32, u32)>,
     /// The k used.
@@ -138,6 +144,7 @@ impl FeatureExtractor {
         out.mask_area = seg.area;
         out.plane = seg.plane;
         out.filled_dropouts = seg.filled;
+        out.wrist = seg.wrist;
         // the hand's pixels with a depth, row-major: the component's pixel list, filtered
         self.hand_pixels.clear();
         self.hand_pixels.extend(seg.pixels.iter().filter(|&&i| depth[i as usize] != 0));
@@ -168,7 +175,12 @@ impl FeatureExtractor {
         let radius = (0.15 * k).round().max(1.0) as i64;
         out.fingertips.clear();
         out.clefts.clear();
+        let wrist_margin = self.params.wrist_margin_of_k * k;
         for e in &self.extrema {
+            // the corners where the wrist's cut meets the outline
+            if out.wrist.is_some_and(|cut| cut.distance(e.pixel) < wrist_margin) {
+                continue;
+            }
             match e.kind {
                 ExtremumKind::Peak => {
                     // the depth read inside is the finger's near skin; its centre line lies one finger

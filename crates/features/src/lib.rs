@@ -49,4 +49,4 @@ pub use extract::{
     FeatureExtractor, FeatureParams, Features, FingerSilhouette, Fingertip, label_fingertips, outline_backed,
 };
 pub use io::{decode_depth_png, parse_camera_json, read_camera_json, read_depth_png};
-pub use segment::{FillUnknown, SegmentParams, Segmentation, Segmenter, SurfacePlane};
+pub use segment::{FillUnknown, SegmentParams, Segmentation, Segmenter, SurfacePlane, WristCut};

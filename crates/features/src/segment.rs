@@ -107,6 +107,25 @@ impl SurfacePlane {
     }
 }
 
+/// The line the forearm was cut at (pixels): the hand keeps the pixels `x` with
+/// `(x − center)·axis ≤ limit`; `axis` is a unit vector toward the image border the arm crosses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WristCut {
+    /// The palm's centre (pixels).
+    pub center: (f64, f64),
+    /// Unit direction from the palm toward where the arm leaves the image.
+    pub axis: (f64, f64),
+    /// The line's distance from `center` along `axis` (pixels).
+    pub limit: f64,
+}
+
+impl WristCut {
+    /// How far pixel `(x, y)` lies on the hand's side of the cut (pixels; negative beyond it).
+    pub fn distance(&self, (x, y): (u32, u32)) -> f64 {
+        self.limit - ((x as f64 - self.center.0) * self.axis.0 + (y as f64 - self.center.1) * self.axis.1)
+    }
+}
+
 /// An inclusive pixel box; empty when `x0 > x1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Rect {
@@ -165,6 +184,8 @@ pub struct Segmenter {
     /// the unknown-pixel flood of [`enclosed_unknown`]
     flood: Vec<u8>,
     stack: Vec<u32>,
+    /// the last frame's wrist cut, where it removed pixels
+    wrist: Option<WristCut>,
 }
 
 /// The result of one frame.
@@ -180,6 +201,8 @@ pub struct Segmentation<'a> {
     pub plane: Option<SurfacePlane>,
     /// Whether dropouts on the hand were filled ([`SegmentParams::fill_unknown`]).
     pub filled: bool,
+    /// Where the forearm was cut off ([`SegmentParams::cut_forearm`]), if it was.
+    pub wrist: Option<WristCut>,
 }
 
 impl Segmenter {
@@ -207,6 +230,7 @@ impl Segmenter {
             frames_since_fill: usize::MAX,
             flood: Vec::new(),
             stack: Vec::new(),
+            wrist: None,
         }
     }
 
@@ -404,6 +428,7 @@ impl Segmenter {
         }
         // from here on, only the component's box holds mask pixels
         let (mut area, mut first, rect) = self.keep_largest_component(w, rect);
+        self.wrist = None;
         if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h, rect) {
             // the cut may leave crumbs of the arm: take the hand's component again
             (area, first, _) = self.keep_largest_component(w, rect);
@@ -414,6 +439,7 @@ impl Segmenter {
             pixels: &self.labels[first..first + area],
             plane: self.plane,
             filled: fill,
+            wrist: self.wrist,
         })
     }
 
@@ -660,6 +686,7 @@ impl Segmenter {
         }
         let (ax, ay) = (ax / len, ay / len);
         let limit = self.params.wrist_of_palm_radius * radius;
+        let mut removed = false;
         for y in rect.y0..=rect.y1 {
             let row = &mut self.mask[y * image_width + rect.x0..=y * image_width + rect.x1];
             // beyond the line: (x − cx)·ax + (y − cy)·ay > limit, a run at one end of the row (or all
@@ -668,6 +695,7 @@ impl Segmenter {
             let n = row.len();
             if ax.abs() < 1e-12 {
                 if beyond(0) {
+                    removed |= row.iter().any(|&m| m != 0);
                     row.fill(0);
                 }
                 continue;
@@ -684,6 +712,7 @@ impl Segmenter {
                 while k < n && !beyond(k) {
                     k += 1;
                 }
+                removed |= row[k..].iter().any(|&m| m != 0);
                 row[k..].fill(0);
             } else {
                 // beyond for x before the crossing
@@ -693,8 +722,12 @@ impl Segmenter {
                 while k > 0 && !beyond(k - 1) {
                     k -= 1;
                 }
+                removed |= row[..k].iter().any(|&m| m != 0);
                 row[..k].fill(0);
             }
+        }
+        if removed {
+            self.wrist = Some(WristCut { center: (cx, cy), axis: (ax, ay), limit });
         }
         true
     }

@@ -180,4 +180,12 @@ fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
             && (cut.mask_area as f64) < 1.15 * hand_only.mask_area as f64
     );
     assert_eq!(cut.fingertips.len(), 5);
+    // the cut is reported, and none of its corners is taken for a fingertip or a cleft
+    assert!(hand_only.wrist.is_none() && uncut.wrist.is_none());
+    let wrist = cut.wrist.unwrap_or_else(|| panic!("no wrist cut reported"));
+    let margin = FeatureParams::default().wrist_margin_of_k * cut.k as f64;
+    assert!(cut.contour.iter().any(|p| wrist.distance(*p) < 1.5), "the contour does not run along the cut");
+    assert!(
+        cut.fingertips.iter().map(|t| t.pixel).chain(cut.clefts.iter().copied()).all(|p| wrist.distance(p) >= margin)
+    );
 }

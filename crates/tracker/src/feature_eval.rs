@@ -61,6 +61,10 @@ pub struct FeatureEvaluation {
     pub labels_right: usize,
     /// Median extraction time per frame (ms, one core).
     pub ms_median: f64,
+    /// The visible extended fingertips no detection belongs to: frame, finger and the true tip's pixel.
+    pub missed: Vec<(usize, Finger, (f64, f64))>,
+    /// The false fingertips: frame and pixel.
+    pub false_detections: Vec<(usize, (u32, u32))>,
 }
 
 impl FeatureEvaluation {
@@ -284,6 +288,11 @@ pub fn evaluate_features(seq_dir: &Path) -> Result<FeatureEvaluation> {
         eval.detections += features.fingertips.len();
         eval.false_tips += matched.iter().filter(|m| m.is_none()).count();
         for (tip, m) in features.fingertips.iter().zip(&matched) {
+            if m.is_none() {
+                eval.false_detections.push((n, tip.pixel));
+            }
+        }
+        for (tip, m) in features.fingertips.iter().zip(&matched) {
             if let (Some(label), Some(f)) = (tip.label, m) {
                 eval.labelled += 1;
                 eval.labels_right += usize::from(label.index() == *f);
@@ -299,6 +308,10 @@ pub fn evaluate_features(seq_dir: &Path) -> Result<FeatureEvaluation> {
             eval.visible_found[i] += usize::from(found.is_some());
             if extended(gt, f) {
                 eval.extended[i] += 1;
+                if found.is_none() {
+                    let q = camera.project(gt.fingertips[i]);
+                    eval.missed.push((n, f, (q.x, q.y)));
+                }
                 if let Some(d) = found {
                     eval.extended_found[i] += 1;
                     if let Some(p) = features.fingertips[d].position {

@@ -201,10 +201,10 @@ fn eval_features_scores_a_sequence_and_reports_bad_files() {
     let last = stdout.lines().last().unwrap_or_default();
     let summary: serde_json::Value = serde_json::from_str(last).unwrap();
     // the flat hand's fingers: most found, within the 4 mm goal, few false candidates (the goal of 2
-    // per 100 frames is not met on every seed: 0.7 on seed 11 and 12.1 on this one measured since the
-    // generator twists the metacarpals, 1.4 and 5.7 before; docs/FEATURES.md)
+    // per 100 frames is not met on every seed: 0.7 on seed 11 and 4.3 on this one, 12.1 before the
+    // corners of the wrist's cut were taken out; docs/FEATURES.md)
     assert!(summary["found_rate"].as_f64().is_some_and(|r| r > 0.5), "{last}");
-    assert!(summary["false_per_100_frames"].as_f64().is_some_and(|r| r <= 15.0), "{last}");
+    assert!(summary["false_per_100_frames"].as_f64().is_some_and(|r| r <= 6.0), "{last}");
     assert!(summary["error_mm"]["mean"].as_f64().is_some_and(|e| e <= 4.0), "{last}");
     std::fs::write(seq.join("groundtruth.jsonl"), "{\"frame\": 0}\n").unwrap();
     fails_with(&["eval-features", s(&seq)], &["groundtruth.jsonl:1"]);

@@ -83,6 +83,10 @@ enum Command {
     EvalFeatures {
         /// The sequence folder (camera.json, depth/, groundtruth.jsonl).
         seq: PathBuf,
+        /// Also list, frame by frame, each visible extended fingertip that was missed and each false
+        /// fingertip, with its pixel.
+        #[arg(long)]
+        list: bool,
     },
     /// Decode a colour-stripe capture (8-bit RGB PNG or JPEG) to a 16-bit depth PNG (mm) with the rig.
     ///
@@ -169,7 +173,7 @@ fn run(cli: Cli) -> Result<()> {
             track(&seq, &out, &hand, hand_length, overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
-        Command::EvalFeatures { seq } => eval_features(&seq),
+        Command::EvalFeatures { seq, list } => eval_features(&seq, list),
         Command::Range { capture, rig, out, identity } => {
             let identity = match identity {
                 IdentityArg::Windows => mlfm_ranging::Identity::Windows,
@@ -359,6 +363,7 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
             "mask_area": f.mask_area,
             "filled_dropouts": f.filled_dropouts,
             "plane": f.plane.map(|p| serde_json::json!({"normal": p.normal.to_array(), "offset_mm": p.offset, "inlier_fraction": p.inlier_fraction})),
+            "wrist_cut": f.wrist.map(|c| serde_json::json!({"center_px": [c.center.0, c.center.1], "axis": [c.axis.0, c.axis.1], "limit_px": c.limit})),
             "k": f.k,
             "contour_length": f.contour.len(),
             "fingertips": tips,
@@ -471,8 +476,23 @@ fn track(
 }
 
 /// `mlfm eval`.
-fn eval_features(seq: &Path) -> Result<()> {
+fn eval_features(seq: &Path, list: bool) -> Result<()> {
     let e = mlfm_tracker::feature_eval::evaluate_features(seq)?;
+    if list {
+        // one line per event, in frame order
+        let mut lines: Vec<(usize, String)> = e
+            .missed
+            .iter()
+            .map(|(n, f, (x, y))| (*n, format!("frame {n}: missed the {} tip at pixel ({x:.0}, {y:.0})", f.name())))
+            .chain(
+                e.false_detections.iter().map(|(n, (x, y))| (*n, format!("frame {n}: false tip at pixel ({x}, {y})"))),
+            )
+            .collect();
+        lines.sort_by_key(|l| l.0);
+        for (_, line) in lines {
+            out!("{line}");
+        }
+    }
     let rates = e.found_rate_per_finger();
     out!("frames {}; per finger: tip visible, found; visible and extended, found", e.frames);
     for f in Finger::ALL {
