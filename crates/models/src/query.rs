@@ -137,7 +137,9 @@ impl Grid {
     }
 
     fn clamped(&self, p: DVec3) -> IVec3 {
-        ((p - self.origin) / self.cell).floor().as_ivec3().clamp(IVec3::ZERO, self.dims - IVec3::ONE)
+        // truncation is the floor for the non-negative, and both clamp to 0 below (no libm call where
+        // the CPU baseline lacks a rounding instruction)
+        ((p - self.origin) / self.cell).as_ivec3().clamp(IVec3::ZERO, self.dims - IVec3::ONE)
     }
 
     fn index(&self, c: IVec3) -> usize {
@@ -351,39 +353,49 @@ const FIELDS: usize = 19;
 impl Entries {
     /// `items.len()` must be a multiple of [`LANES`].
     fn new(triangles: &[Triangle], items: &[u32], origin: DVec3) -> Entries {
-        let mut blocks = vec![[[0f32; LANES]; FIELDS]; items.len().div_ceil(LANES)];
-        let mut extent = 0f64;
         // a zero-length edge gets a zero inverse (its distance is then its end's); a zero-area
         // triangle a NaN barycentric inverse, which fails the inside test (its distance is then its
         // edges', which is exact for it)
         let inv = |x: f64| if x > 0.0 { (1.0 / x) as f32 } else { 0.0 };
-        for (i, &t) in items.iter().enumerate() {
-            let (block, l) = (&mut blocks[i / LANES], i % LANES);
-            let Some(t) = triangles.get(t as usize) else {
-                // padding: a triangle infinitely far away whose plane is too
-                for f in [AX, AX + 1, AX + 2] {
-                    block[f][l] = 1e30;
+        // each triangle's fields once (it is listed in several cells)
+        let mut extent = 0f64;
+        let fields: Vec<[f32; FIELDS]> = triangles
+            .iter()
+            .map(|t| {
+                let a = t.a - origin;
+                let (ab, ac) = (t.b - t.a, t.c - t.a);
+                extent = extent.max(a.abs().max_element()).max((t.b - origin).abs().max_element());
+                extent = extent.max((t.c - origin).abs().max_element());
+                let (d00, d01, d11) = (ab.dot(ab), ab.dot(ac), ac.dot(ac));
+                let den = d00 * d11 - d01 * d01;
+                let mut f = [0f32; FIELDS];
+                let coordinates =
+                    [a.x, a.y, a.z, ab.x, ab.y, ab.z, ac.x, ac.y, ac.z, t.normal.x, t.normal.y, t.normal.z];
+                for (slot, v) in f.iter_mut().zip(coordinates) {
+                    *slot = v as f32;
                 }
-                block[NX][l] = 1.0;
-                continue;
-            };
-            let a = t.a - origin;
-            let (ab, ac) = (t.b - t.a, t.c - t.a);
-            extent = extent.max(a.abs().max_element()).max((t.b - origin).abs().max_element());
-            extent = extent.max((t.c - origin).abs().max_element());
-            let (d00, d01, d11) = (ab.dot(ab), ab.dot(ac), ac.dot(ac));
-            let den = d00 * d11 - d01 * d01;
-            let fields = [a.x, a.y, a.z, ab.x, ab.y, ab.z, ac.x, ac.y, ac.z, t.normal.x, t.normal.y, t.normal.z];
-            for (f, v) in fields.into_iter().enumerate() {
-                block[f][l] = v as f32;
+                f[INV_AB] = inv(d00);
+                f[INV_AC] = inv(d11);
+                f[INV_BC] = inv((t.c - t.b).length_squared());
+                f[D00] = d00 as f32;
+                f[D01] = d01 as f32;
+                f[D11] = d11 as f32;
+                f[INV_DEN] = if den > 0.0 { (1.0 / den) as f32 } else { f32::NAN };
+                f
+            })
+            .collect();
+        // padding: a triangle infinitely far away whose plane is too
+        let mut padding = [0f32; FIELDS];
+        padding[AX..AX + 3].fill(1e30);
+        padding[NX] = 1.0;
+        let mut blocks = vec![[[0f32; LANES]; FIELDS]; items.len().div_ceil(LANES)];
+        for (block, items) in blocks.iter_mut().zip(items.chunks(LANES)) {
+            for (l, &t) in items.iter().enumerate() {
+                let f = fields.get(t as usize).unwrap_or(&padding);
+                for (field, v) in block.iter_mut().zip(f) {
+                    field[l] = *v;
+                }
             }
-            block[INV_AB][l] = inv(d00);
-            block[INV_AC][l] = inv(d11);
-            block[INV_BC][l] = inv((t.c - t.b).length_squared());
-            block[D00][l] = d00 as f32;
-            block[D01][l] = d01 as f32;
-            block[D11][l] = d11 as f32;
-            block[INV_DEN][l] = if den > 0.0 { (1.0 / den) as f32 } else { f32::NAN };
         }
         Entries { blocks, extent }
     }

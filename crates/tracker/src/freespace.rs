@@ -3,18 +3,19 @@
 //! the data→model terms (samples, silhouettes) lack: they say where the hand is, not where it is not.
 //!
 //! Per frame, in a window around the hand, every free pixel gets its nearest occupied pixel (anything
-//! standing above the plane, or without a measurement — unknown is not evidence of free space) by a
-//! two-pass propagation of nearest seeds over the 8-neighbourhood (Danielsson's 8SSEDT; exact up to
-//! rare sub-pixel cases).
+//! standing above the plane, or without a measurement — unknown is not evidence of free space), exactly
+//! in the Euclidean distance: the separable transform of Felzenszwalb and Huttenlocher (the nearest
+//! occupied pixel down each column, then the lower envelope of parabolas along each row), with the
+//! nearest pixel kept alongside its distance.
 
-use glam::{DVec2, DVec3};
+use glam::DVec2;
 use mlfm_features::SurfacePlane;
 use mlfm_kinematics::PinholeCamera;
 
 const NONE: u32 = u32::MAX;
 
-/// No seed yet: a coordinate so far away that any seed is nearer.
-const FAR: i32 = 1 << 24;
+/// No occupied pixel in a column.
+const NO_ROW: i32 = -1;
 
 /// The free-space map of one frame.
 #[derive(Debug, Clone, Default)]
@@ -25,9 +26,11 @@ pub struct FreeSpace {
     h: usize,
     /// Per window pixel: index (in the window) of its nearest occupied pixel, itself when occupied.
     nearest: Vec<u32>,
-    /// Scratch of the propagation: per padded window pixel, the window coordinates of its nearest
-    /// occupied pixel so far ([`FAR`] for none yet).
-    seeds: Vec<[i32; 2]>,
+    /// Scratch: per window pixel, the row of the nearest occupied pixel in its column ([`NO_ROW`]: none).
+    column_nearest: Vec<i32>,
+    /// Scratch of a row's lower envelope: its parabolas' columns and where each starts to be lowest.
+    hull: Vec<usize>,
+    bounds: Vec<(i64, i64)>,
     valid: bool,
 }
 
@@ -63,82 +66,109 @@ impl FreeSpace {
             w,
             h,
             nearest: std::mem::take(&mut self.nearest),
-            seeds: std::mem::take(&mut self.seeds),
+            column_nearest: std::mem::take(&mut self.column_nearest),
+            hull: std::mem::take(&mut self.hull),
+            bounds: std::mem::take(&mut self.bounds),
             valid: true,
         };
-        // the propagation runs on seed coordinates in a window padded by one pixel of "no seed" on
-        // every side, so that no neighbour needs a bounds test and no distance a division
-        let pw = w + 2;
-        self.seeds.clear();
-        self.seeds.resize(pw * (h + 2), [FAR, FAR]);
+        // occupancy per pixel: z = 0, or the point z·ray above the plane by more than the margin, i.e.
+        // z·(n·ray) > offset + margin with n·ray = n_x·ray_x + n_y·ray_y + n_z split into a column and a
+        // row term
+        let column_terms: Vec<f64> =
+            (0..w).map(|x| plane.normal.x * ((x0 + x) as f64 - camera.cx) / camera.fx).collect();
+        let threshold = plane.offset + above_plane_mm;
+        // pass 1, down the columns (row by row, all columns at once): per pixel the row of the nearest
+        // occupied pixel in its column, from above, then from below
+        let n = w * h;
+        self.column_nearest.clear();
+        self.column_nearest.resize(n, NO_ROW);
+        let mut last = vec![NO_ROW; w];
         let mut any = false;
-        // the camera rays' x and y per column and per row (what `unproject` computes, hoisted)
-        let column_rays: Vec<f64> = (0..w).map(|x| ((x0 + x) as f64 - camera.cx) / camera.fx).collect();
         for y in 0..h {
             let v = y0 + y;
-            let ray_y = (v as f64 - camera.cy) / camera.fy;
+            let row_term = plane.normal.y * (v as f64 - camera.cy) / camera.fy + plane.normal.z;
             let row = &depth[v * camera.width + x0..][..w];
-            let out = &mut self.seeds[(y + 1) * pw + 1..][..w];
-            for (x, ((z, s), ray_x)) in row.iter().zip(out.iter_mut()).zip(&column_rays).enumerate() {
-                let occupied = *z == 0 || plane.height(DVec3::new(*ray_x, ray_y, 1.0) * f64::from(*z)) > above_plane_mm;
+            let out = &mut self.column_nearest[y * w..][..w];
+            for (((z, o), l), c) in row.iter().zip(out.iter_mut()).zip(last.iter_mut()).zip(&column_terms) {
+                let occupied = *z == 0 || f64::from(*z) * (c + row_term) > threshold;
                 if occupied {
-                    *s = [x as i32, y as i32];
+                    *l = y as i32;
                     any = true;
                 }
+                *o = *l;
             }
         }
         if !any {
             self.valid = false;
             return;
         }
-        // squared distance from window pixel (x, y) to a seed (far for "no seed": never nearer)
-        let d2 = |s: [i32; 2], x: i32, y: i32| {
-            let (dx, dy) = (i64::from(s[0] - x), i64::from(s[1] - y));
-            dx * dx + dy * dy
-        };
-        let seeds = &mut self.seeds;
-        // one relaxation: take the neighbour's seed when strictly nearer (ties keep the current one)
-        let relax = |seeds: &mut [[i32; 2]], i: usize, j: usize, x: i32, y: i32| {
-            let cand = seeds[j];
-            if cand[0] != FAR && (seeds[i][0] == FAR || d2(cand, x, y) < d2(seeds[i], x, y)) {
-                seeds[i] = cand;
-            }
-        };
-        for y in 0..h {
-            let row = (y + 1) * pw;
-            for x in 0..w {
-                let i = row + x + 1;
-                let (xi, yi) = (x as i32, y as i32);
-                // left, up-left, up, up-right
-                for j in [i - 1, i - pw - 1, i - pw, i - pw + 1] {
-                    relax(seeds, i, j, xi, yi);
-                }
-            }
-            for x in (0..w).rev() {
-                let i = row + x + 1;
-                relax(seeds, i, i + 1, x as i32, y as i32);
-            }
-        }
+        last.fill(NO_ROW);
         for y in (0..h).rev() {
-            let row = (y + 1) * pw;
-            for x in (0..w).rev() {
-                let i = row + x + 1;
-                let (xi, yi) = (x as i32, y as i32);
-                // right, down-right, down, down-left
-                for j in [i + 1, i + pw + 1, i + pw, i + pw - 1] {
-                    relax(seeds, i, j, xi, yi);
+            let yi = y as i32;
+            let out = &mut self.column_nearest[y * w..][..w];
+            for (o, l) in out.iter_mut().zip(last.iter_mut()) {
+                if *o == yi {
+                    *l = yi;
+                } else if *l != NO_ROW && (*o == NO_ROW || *l - yi < yi - *o) {
+                    // below is strictly nearer (ties keep the one above)
+                    *o = *l;
                 }
             }
-            for x in 0..w {
-                let i = row + x + 1;
-                relax(seeds, i, i - 1, x as i32, y as i32);
+        }
+        // pass 2, along each row: the lower envelope of the parabolas (x − q)² + (row_q − y)² over the
+        // columns q that have an occupied pixel (Felzenszwalb & Huttenlocher, "Distance transforms of
+        // sampled functions", 2012), each pixel taking the parabola lowest at its column
+        self.nearest.clear();
+        self.nearest.resize(n, NONE);
+        // the envelope of one row: its parabolas' columns and their bounds, a stack of `top` entries
+        self.hull.resize(w, 0);
+        self.bounds.resize(w, (0, 0));
+        let (hull, bounds) = (&mut self.hull[..w], &mut self.bounds[..w]);
+        for y in 0..h {
+            let rows = &self.column_nearest[y * w..][..w];
+            // parabola q is (x − q)² + g(q) = x² − 2qx + f(q) with f(q) = q² + g(q); it lies below
+            // parabola p < q from x > (f(q) − f(p)) / 2(q − p), kept as that fraction (exact integers)
+            let f = |q: usize| {
+                let d = i64::from(rows[q] - y as i32);
+                (q * q) as i64 + d * d
+            };
+            let mut top = 0;
+            for (q, row) in rows.iter().enumerate() {
+                if *row == NO_ROW {
+                    continue;
+                }
+                let fq = f(q);
+                let mut bound = (-1, 0);
+                while top > 0 {
+                    let p = hull[top - 1];
+                    let s = (fq - f(p), 2 * (q - p) as i64);
+                    // s at or before where p itself starts to be lowest: p is never lowest
+                    let b = bounds[top - 1];
+                    if b.1 != 0 && s.0 * b.1 <= b.0 * s.1 {
+                        top -= 1;
+                    } else {
+                        bound = s;
+                        break;
+                    }
+                }
+                hull[top] = q;
+                bounds[top] = bound;
+                top += 1;
+            }
+            if top == 0 {
+                continue;
+            }
+            let out = &mut self.nearest[y * w..][..w];
+            let mut k = 0;
+            for (x, o) in out.iter_mut().enumerate() {
+                // the next parabola is lowest from its bound on: x > num / den
+                while k + 1 < top && bounds[k + 1].0 < x as i64 * bounds[k + 1].1 {
+                    k += 1;
+                }
+                let q = hull[k];
+                *o = rows[q] as u32 * w as u32 + q as u32;
             }
         }
-        self.nearest.clear();
-        self.nearest.extend((0..h).flat_map(|y| {
-            let seeds = &self.seeds[(y + 1) * pw + 1..][..w];
-            seeds.iter().map(move |s| if s[0] == FAR { NONE } else { s[1] as u32 * w as u32 + s[0] as u32 })
-        }));
     }
 
     /// For an image point on free space, the nearest occupied pixel; `None` when the point is on
@@ -161,6 +191,8 @@ impl FreeSpace {
 
 #[cfg(test)]
 mod tests {
+    use glam::DVec3;
+
     use super::*;
 
     #[test]
@@ -192,5 +224,47 @@ mod tests {
         }
         fs.compute(&depth, &camera, None, 5.0, (15, 10, 24, 17), 10);
         assert_eq!(fs.nearest_occupied(DVec2::new(30.0, 12.0)), None);
+    }
+
+    proptest::proptest! {
+        /// On random scenes (scattered occupied pixels, unknown ones, a window that clips them), each
+        /// free pixel's nearest occupied pixel is at the brute-force least distance.
+        #[test]
+        fn nearest_occupied_pixel_is_exact_on_random_scenes(
+            cells in proptest::collection::vec(0u8..20, 48 * 36),
+            window in (0usize..20, 0usize..15, 25usize..48, 18usize..36),
+            margin in 0usize..6,
+        ) {
+            let (w, h) = (48, 36);
+            let camera = PinholeCamera::new(w, h, 50.0, 50.0, 23.5, 17.5).unwrap_or_else(|e| panic!("{e}"));
+            // 0: desk (free), 1: above it, 2: no measurement
+            let depth: Vec<u16> = cells.iter().map(|c| match c { 0 => 0, 1 => 550, _ => 600 }).collect();
+            let plane = SurfacePlane { normal: DVec3::NEG_Z, offset: -600.0, inlier_fraction: 1.0 };
+            let mut fs = FreeSpace::default();
+            fs.compute(&depth, &camera, Some(plane), 5.0, window, margin);
+            let (x0, y0) = (window.0.saturating_sub(margin), window.1.saturating_sub(margin));
+            let (x1, y1) = ((window.2 + margin).min(w - 1), (window.3 + margin).min(h - 1));
+            let occupied: Vec<(usize, usize)> = (y0..=y1)
+                .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+                .filter(|(x, y)| depth[y * w + x] != 600)
+                .collect();
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let got = fs.nearest_occupied(DVec2::new(x as f64, y as f64));
+                    if depth[y * w + x] != 600 || occupied.is_empty() {
+                        proptest::prop_assert_eq!(got, None);
+                        continue;
+                    }
+                    let best = occupied
+                        .iter()
+                        .map(|(u, v)| (*u as f64 - x as f64).hypot(*v as f64 - y as f64))
+                        .fold(f64::INFINITY, f64::min);
+                    let q = got.unwrap_or_else(|| panic!("({x}, {y}): no nearest"));
+                    proptest::prop_assert!(depth[q.y as usize * w + q.x as usize] != 600);
+                    let d = q.distance(DVec2::new(x as f64, y as f64));
+                    proptest::prop_assert!((d - best).abs() < 1e-9, "({}, {}): {} vs {}", x, y, d, best);
+                }
+            }
+        }
     }
 }

@@ -144,8 +144,9 @@ pub fn hand_shape(side: Side, hand_length_mm: f64) -> Result<HandShape> {
 
 /// Estimates the hand's length from the first frames: models of 0.85–1.15× the default length are
 /// each tracked over up to `FRAMES` frames that show a hand, and the length whose fits explain the
-/// frames best (least mean [`Tracker::fit_score`]) wins; then refined at ±3.5 % and ±1.75 % around it. Returns
-/// the length and every (length, score) tried.
+/// frames best (least mean [`Tracker::fit_score`]) wins; then refined at ±3.5 % and ±1.75 % around it,
+/// and last to the least of the parabola through the best and its two neighbours. Returns the length
+/// and every (length, score) tried.
 pub fn estimate_hand_length(
     frames: &[Vec<u16>],
     camera: &PinholeCamera,
@@ -189,10 +190,32 @@ pub fn estimate_hand_length(
                 }
             }
         }
+        best.0 = parabola_vertex(&tried, best.0);
     } else {
         best.0 = 189.0;
     }
     Ok((best.0, tried))
+}
+
+/// The least of the parabola through the tried length `best` and its nearest tried neighbours on
+/// either side (lengths and scores), kept between those neighbours; `best` itself where it has no
+/// neighbour on a side or the three do not curve upward. The scores come from a handful of frames
+/// and the lengths from a fixed ladder: a vertex between the rungs moves smoothly with the scores,
+/// where the least of three rungs jumps a whole step on a small change.
+fn parabola_vertex(tried: &[(f64, f64)], best: f64) -> f64 {
+    let Some(&(_, fb)) = tried.iter().find(|t| t.0 == best) else { return best };
+    let below = tried.iter().filter(|t| t.0 < best && t.1.is_finite()).max_by(|a, b| a.0.total_cmp(&b.0));
+    let above = tried.iter().filter(|t| t.0 > best && t.1.is_finite()).min_by(|a, b| a.0.total_cmp(&b.0));
+    let (Some(&(a, fa)), Some(&(c, fc))) = (below, above) else { return best };
+    let b = best;
+    // the vertex of the interpolating parabola (divided differences)
+    let (d1, d2) = ((fb - fa) / (b - a), (fc - fb) / (c - b));
+    let curvature = (d2 - d1) / (c - a);
+    if curvature.is_nan() || curvature <= 0.0 || !fb.is_finite() {
+        return best;
+    }
+    let vertex = 0.5 * (a + b) - d1 / (2.0 * curvature);
+    vertex.clamp(a, c)
 }
 
 /// A keyboard placed under the hand's rest position when the sequence has none: on the fitted typing
@@ -852,5 +875,32 @@ mod stream_median_tests {
         m.push(f64::NAN);
         let exact = median(&mut v);
         assert!((m.median() / exact - 1.0).abs() < 0.0026, "{} vs {exact}", m.median());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parabola_vertex_between_the_tried_lengths() {
+        // scores on an exact parabola with its least at 193 mm: found from any three rungs around it
+        let f = |l: f64| 0.6 + 0.002 * (l - 193.0) * (l - 193.0);
+        let tried: Vec<(f64, f64)> = [160.65, 189.0, 192.3, 195.6, 217.35].iter().map(|&l| (l, f(l))).collect();
+        assert!((parabola_vertex(&tried, 192.3) - 193.0).abs() < 1e-9);
+        // unevenly spaced rungs
+        let tried: Vec<(f64, f64)> = [174.8, 189.0, 203.2].iter().map(|&l| (l, f(l))).collect();
+        assert!((parabola_vertex(&tried, 189.0) - 193.0).abs() < 1e-9);
+        // the best at the end of the ladder, or scores that do not curve upward: the best itself
+        assert_eq!(parabola_vertex(&tried, 203.2), 203.2);
+        let flat = [(185.0, 1.0), (189.0, 1.0), (193.0, 1.0)];
+        assert_eq!(parabola_vertex(&flat, 189.0), 189.0);
+        // an unscored neighbour is no neighbour
+        let gap = [(185.0, f64::INFINITY), (189.0, 0.7), (193.0, 0.75)];
+        assert_eq!(parabola_vertex(&gap, 189.0), 189.0);
+        // a lopsided triple keeps the vertex between the neighbours
+        let lopsided = [(185.0, 0.7), (189.0, 0.69), (193.0, 5.0)];
+        let v = parabola_vertex(&lopsided, 189.0);
+        assert!((185.0..=189.0).contains(&v), "{v}");
     }
 }

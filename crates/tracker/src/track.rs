@@ -243,6 +243,10 @@ struct MultiLevel<'a> {
     /// The skin's vertex neighbours, for the samples' walk to their nearest vertex (none: exact pairing
     /// every time).
     adjacency: Option<&'a Adjacency>,
+    /// The triangles around each vertex, for the normals (`None`: scattered from every triangle).
+    incidence: Option<&'a Incidence>,
+    /// Normals scratch: each triangle's (unnormalised) normal.
+    triangle_normals: Vec<DVec3>,
     /// Re-pairing scratch: the samples to pair by a full search.
     exact_samples: Vec<usize>,
     /// +1 when the skin's triangles wind outward, −1 inward (skinning keeps it: from the rest mesh)
@@ -288,6 +292,41 @@ impl Adjacency {
     fn neighbours(&self, k: usize) -> &[u32] {
         match (self.starts.get(k), self.starts.get(k + 1)) {
             (Some(&a), Some(&b)) => &self.neighbours[a as usize..b as usize],
+            _ => &[],
+        }
+    }
+}
+
+/// The triangles around each vertex (compressed rows), in increasing order, a triangle that names a
+/// vertex twice listed twice: summing their normals in this order gives what adding each triangle's
+/// normal to its corners does, bit for bit.
+#[derive(Debug, Clone, Default)]
+struct Incidence {
+    starts: Vec<u32>,
+    triangles: Vec<u32>,
+}
+
+impl Incidence {
+    fn new(vertices: usize, triangles: &[[u32; 3]]) -> Incidence {
+        let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 3);
+        for (i, t) in triangles.iter().enumerate() {
+            pairs.extend(t.iter().filter(|k| (**k as usize) < vertices).map(|k| (*k, i as u32)));
+        }
+        // stable: each vertex's triangles stay in increasing order
+        pairs.sort_by_key(|p| p.0);
+        let mut starts = vec![0u32; vertices + 1];
+        for (a, _) in &pairs {
+            starts[*a as usize + 1] += 1;
+        }
+        for i in 0..vertices {
+            starts[i + 1] += starts[i];
+        }
+        Incidence { starts, triangles: pairs.into_iter().map(|(_, t)| t).collect() }
+    }
+
+    fn around(&self, k: usize) -> &[u32] {
+        match (self.starts.get(k), self.starts.get(k + 1)) {
+            (Some(&a), Some(&b)) => &self.triangles[a as usize..b as usize],
             _ => &[],
         }
     }
@@ -484,6 +523,8 @@ impl<'a> MultiLevel<'a> {
             twist_prior: 0.0,
             orientation: model.skin.rest.volume().signum(),
             adjacency: None,
+            incidence: None,
+            triangle_normals: Vec::new(),
             exact_samples: Vec::new(),
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
@@ -637,7 +678,21 @@ impl MultiLevel<'_> {
                         self.front_vertices.push(*p);
                     }
                 }
-                if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
+                if exact.len() <= BRUTE_FORCE_SAMPLES && !self.front_vertices.is_empty() {
+                    // a few samples: a scan of the front vertices costs less than indexing them
+                    for &i in &exact {
+                        let s = self.samples[i];
+                        let mut best = (f64::INFINITY, 0usize);
+                        for (j, p) in self.front_vertices.iter().enumerate() {
+                            let d = p.distance_squared(s);
+                            if d < best.0 {
+                                best = (d, j);
+                            }
+                        }
+                        let k = self.front_index[best.1];
+                        self.surface_pairs[i] = (k, self.normals[k as usize]);
+                    }
+                } else if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
                     for &i in &exact {
                         let k = self.front_index[query.nearest_vertex(self.samples[i]) as usize];
                         self.surface_pairs[i] = (k, self.normals[k as usize]);
@@ -681,11 +736,30 @@ impl MultiLevel<'_> {
         }
     }
 
-    /// Unit outward vertex normals of the skinned mesh into `normals`.
+    /// Unit outward vertex normals of the skinned mesh into `normals`: the sum of the normals of the
+    /// triangles around each vertex (area-weighted), normalised.
     fn compute_normals(&mut self) {
         let v = &self.skinned.vertices;
         let tris = &self.model.skin.rest.triangles;
         self.normals.clear();
+        let orientation = self.orientation;
+        if let Some(incidence) = self.incidence.filter(|i| i.starts.len() == v.len() + 1) {
+            // each triangle's normal once, then gathered per vertex (no scattered read-modify-write)
+            self.triangle_normals.clear();
+            self.triangle_normals.extend(tris.iter().map(|t| {
+                let [a, b, c] = t.map(|k| v.get(k as usize).copied().unwrap_or(DVec3::ZERO));
+                (b - a).cross(c - a)
+            }));
+            let normals = &self.triangle_normals;
+            self.normals.extend((0..v.len()).map(|k| {
+                let mut n = DVec3::ZERO;
+                for &t in incidence.around(k) {
+                    n += normals[t as usize];
+                }
+                n.normalize_or_zero() * orientation
+            }));
+            return;
+        }
         self.normals.resize(v.len(), DVec3::ZERO);
         for t in tris {
             let [a, b, c] = t.map(|k| v[k as usize]);
@@ -694,7 +768,6 @@ impl MultiLevel<'_> {
                 self.normals[*k as usize] += n;
             }
         }
-        let orientation = self.orientation;
         for n in &mut self.normals {
             *n = n.normalize_or_zero() * orientation;
         }
@@ -861,6 +934,10 @@ impl Objective for MultiLevel<'_> {
     }
 }
 
+/// Up to this many samples left for a full search are paired by scanning the front-facing vertices
+/// rather than by indexing them (measured: docs/TRACKER.md).
+const BRUTE_FORCE_SAMPLES: usize = 4;
+
 /// The fingers' CMC twists, which the twist prior keeps near the rest.
 const TWISTS: [Dof; 4] = [Dof::IndexCmcTwist, Dof::MiddleCmcTwist, Dof::RingCmcTwist, Dof::LittleCmcTwist];
 
@@ -1024,6 +1101,7 @@ pub struct Tracker {
     scale: [f64; DOF_COUNT],
     scg: Scg,
     adjacency: Adjacency,
+    incidence: Incidence,
 }
 
 impl Tracker {
@@ -1031,6 +1109,7 @@ impl Tracker {
     pub fn new(model: HandModel, camera: PinholeCamera, params: TrackerParams) -> Tracker {
         let scale = lever_arms(model.kinematics.shape());
         let adjacency = Adjacency::new(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
+        let incidence = Incidence::new(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
         Tracker {
             extractor: FeatureExtractor::new(params.features.clone()),
             model,
@@ -1047,6 +1126,7 @@ impl Tracker {
             scale,
             scg: Scg::new(DOF_COUNT),
             adjacency,
+            incidence,
         }
     }
 
@@ -1293,6 +1373,7 @@ impl Tracker {
         if !self.params.exact_surface_pairs {
             objective.adjacency = Some(&self.adjacency);
         }
+        objective.incidence = Some(&self.incidence);
         let x = *x0;
         objective.set(&x);
         objective.repair();
