@@ -242,9 +242,9 @@ struct MultiLevel<'a> {
     twist_prior: f64,
     /// The skin's vertex neighbours, for the samples' walk to their nearest vertex (none: exact pairing
     /// every time).
-    adjacency: Option<&'a Adjacency>,
+    adjacency: Option<&'a VertexRows>,
     /// The triangles around each vertex, for the normals (`None`: scattered from every triangle).
-    incidence: Option<&'a Incidence>,
+    incidence: Option<&'a VertexRows>,
     /// Normals scratch: each triangle's (unnormalised) normal.
     triangle_normals: Vec<DVec3>,
     /// Re-pairing scratch: the samples to pair by a full search.
@@ -260,15 +260,28 @@ struct MultiLevel<'a> {
     state: [f64; DOF_COUNT],
 }
 
-/// Each vertex's neighbours along the mesh's edges (compressed rows).
+/// Lists of items per vertex in compressed rows: vertex `k`'s items are `items[starts[k]..starts[k + 1]]`.
 #[derive(Debug, Clone, Default)]
-struct Adjacency {
+struct VertexRows {
     starts: Vec<u32>,
-    neighbours: Vec<u32>,
+    items: Vec<u32>,
 }
 
-impl Adjacency {
-    fn new(vertices: usize, triangles: &[[u32; 3]]) -> Adjacency {
+impl VertexRows {
+    /// From (vertex, item) pairs sorted by vertex, every vertex below `vertices`.
+    fn from_sorted(vertices: usize, pairs: Vec<(u32, u32)>) -> VertexRows {
+        let mut starts = vec![0u32; vertices + 1];
+        for (a, _) in &pairs {
+            starts[*a as usize + 1] += 1;
+        }
+        for i in 0..vertices {
+            starts[i + 1] += starts[i];
+        }
+        VertexRows { starts, items: pairs.into_iter().map(|(_, b)| b).collect() }
+    }
+
+    /// Each vertex's neighbours along the mesh's edges, once each.
+    fn adjacency(vertices: usize, triangles: &[[u32; 3]]) -> VertexRows {
         let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 6);
         for t in triangles {
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
@@ -279,54 +292,25 @@ impl Adjacency {
         pairs.retain(|(a, b)| (*a as usize) < vertices && (*b as usize) < vertices);
         pairs.sort_unstable();
         pairs.dedup();
-        let mut starts = vec![0u32; vertices + 1];
-        for (a, _) in &pairs {
-            starts[*a as usize + 1] += 1;
-        }
-        for i in 0..vertices {
-            starts[i + 1] += starts[i];
-        }
-        Adjacency { starts, neighbours: pairs.into_iter().map(|(_, b)| b).collect() }
+        VertexRows::from_sorted(vertices, pairs)
     }
 
-    fn neighbours(&self, k: usize) -> &[u32] {
-        match (self.starts.get(k), self.starts.get(k + 1)) {
-            (Some(&a), Some(&b)) => &self.neighbours[a as usize..b as usize],
-            _ => &[],
-        }
-    }
-}
-
-/// The triangles around each vertex (compressed rows), in increasing order, a triangle that names a
-/// vertex twice listed twice: summing their normals in this order gives what adding each triangle's
-/// normal to its corners does, bit for bit.
-#[derive(Debug, Clone, Default)]
-struct Incidence {
-    starts: Vec<u32>,
-    triangles: Vec<u32>,
-}
-
-impl Incidence {
-    fn new(vertices: usize, triangles: &[[u32; 3]]) -> Incidence {
+    /// The triangles around each vertex in increasing order, a triangle that names a vertex twice
+    /// listed twice: summing their normals in this order gives what adding each triangle's normal to
+    /// its corners does, bit for bit.
+    fn incidence(vertices: usize, triangles: &[[u32; 3]]) -> VertexRows {
         let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 3);
         for (i, t) in triangles.iter().enumerate() {
             pairs.extend(t.iter().filter(|k| (**k as usize) < vertices).map(|k| (*k, i as u32)));
         }
         // stable: each vertex's triangles stay in increasing order
         pairs.sort_by_key(|p| p.0);
-        let mut starts = vec![0u32; vertices + 1];
-        for (a, _) in &pairs {
-            starts[*a as usize + 1] += 1;
-        }
-        for i in 0..vertices {
-            starts[i + 1] += starts[i];
-        }
-        Incidence { starts, triangles: pairs.into_iter().map(|(_, t)| t).collect() }
+        VertexRows::from_sorted(vertices, pairs)
     }
 
-    fn around(&self, k: usize) -> &[u32] {
+    fn row(&self, k: usize) -> &[u32] {
         match (self.starts.get(k), self.starts.get(k + 1)) {
-            (Some(&a), Some(&b)) => &self.triangles[a as usize..b as usize],
+            (Some(&a), Some(&b)) => &self.items[a as usize..b as usize],
             _ => &[],
         }
     }
@@ -647,7 +631,7 @@ impl MultiLevel<'_> {
                     let mut d = v[k].distance_squared(*s);
                     loop {
                         let mut next = k;
-                        for &m in adjacency.neighbours(k) {
+                        for &m in adjacency.row(k) {
                             let m = m as usize;
                             let dm = v[m].distance_squared(*s);
                             if dm < d && front(m, v, n) {
@@ -753,7 +737,7 @@ impl MultiLevel<'_> {
             let normals = &self.triangle_normals;
             self.normals.extend((0..v.len()).map(|k| {
                 let mut n = DVec3::ZERO;
-                for &t in incidence.around(k) {
+                for &t in incidence.row(k) {
                     n += normals[t as usize];
                 }
                 n.normalize_or_zero() * orientation
@@ -1100,16 +1084,16 @@ pub struct Tracker {
     recent_scores: std::collections::VecDeque<f64>,
     scale: [f64; DOF_COUNT],
     scg: Scg,
-    adjacency: Adjacency,
-    incidence: Incidence,
+    adjacency: VertexRows,
+    incidence: VertexRows,
 }
 
 impl Tracker {
     /// A tracker for this model and camera.
     pub fn new(model: HandModel, camera: PinholeCamera, params: TrackerParams) -> Tracker {
         let scale = lever_arms(model.kinematics.shape());
-        let adjacency = Adjacency::new(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
-        let incidence = Incidence::new(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
+        let adjacency = VertexRows::adjacency(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
+        let incidence = VertexRows::incidence(model.skin.rest.vertices.len(), &model.skin.rest.triangles);
         Tracker {
             extractor: FeatureExtractor::new(params.features.clone()),
             model,
@@ -1618,18 +1602,46 @@ mod tests {
     fn adjacency_lists_the_edges_both_ways() {
         let model = HandModel::new(&HandShape::default()).unwrap();
         let mesh = &model.skin.rest;
-        let adjacency = Adjacency::new(mesh.vertices.len(), &mesh.triangles);
+        let adjacency = VertexRows::adjacency(mesh.vertices.len(), &mesh.triangles);
         for t in &mesh.triangles {
             for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                assert_eq!(adjacency.neighbours(a as usize).iter().filter(|n| **n == b).count(), 1);
-                assert_eq!(adjacency.neighbours(b as usize).iter().filter(|n| **n == a).count(), 1);
+                assert_eq!(adjacency.row(a as usize).iter().filter(|n| **n == b).count(), 1);
+                assert_eq!(adjacency.row(b as usize).iter().filter(|n| **n == a).count(), 1);
             }
         }
         for k in 0..mesh.vertices.len() {
-            assert!(!adjacency.neighbours(k).contains(&(k as u32)));
-            assert!(!adjacency.neighbours(k).is_empty(), "vertex {k} has no neighbour");
+            assert!(!adjacency.row(k).contains(&(k as u32)));
+            assert!(!adjacency.row(k).is_empty(), "vertex {k} has no neighbour");
         }
-        assert!(adjacency.neighbours(mesh.vertices.len()).is_empty());
+        assert!(adjacency.row(mesh.vertices.len()).is_empty());
+    }
+
+    /// The vertex normals gathered around each vertex are the scattered ones, bit for bit.
+    #[test]
+    fn gathered_normals_are_the_scattered_ones() {
+        let synth = Synth::new(&SynthParams { text: "j".into(), ..SynthParams::default() }).unwrap();
+        let model = HandModel::new(&HandShape::default()).unwrap();
+        let tracker = Tracker::new(model, synth.camera, TrackerParams::default());
+        let depth = vec![0u16; synth.camera.width * synth.camera.height];
+        let data = FrameData {
+            sil_pixels: &[],
+            free_space: &tracker.free_space,
+            samples: &[],
+            depth: &depth,
+            plane: None,
+            above_plane_mm: 5.0,
+        };
+        let weights = Weights { tips: 0.0, silhouette: 0.0, surface: 1.0, free: 0.0, depth: 0.0 };
+        let pose = synth.poses[5];
+        let mut o = MultiLevel::new(&tracker.model, &tracker.camera, data, weights, 5.0, &[], pose, [1.0; DOF_COUNT]);
+        o.set(&pose.0);
+        o.compute_normals();
+        let scattered = o.normals.clone();
+        o.incidence = Some(&tracker.incidence);
+        o.compute_normals();
+        assert_eq!(o.normals.len(), scattered.len());
+        assert!(o.normals.iter().zip(&scattered).all(|(a, b)| a == b));
+        assert!(scattered.iter().all(|n| (n.length() - 1.0).abs() < 1e-9));
     }
 
     /// The multi-level objective's analytic gradient matches central differences (every term).
