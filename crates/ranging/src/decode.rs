@@ -185,6 +185,8 @@ struct EdgePlanes<'a> {
     z_range: (f64, f64),
     /// per edge `i` (between stripes `i − 1` and `i`), its plane; empty with projector distortion
     planes: Vec<(DVec3, f64)>,
+    /// The camera has no distortion: a pixel's ray in closed form.
+    pinhole_camera: bool,
 }
 
 impl<'a> EdgePlanes<'a> {
@@ -194,7 +196,33 @@ impl<'a> EdgePlanes<'a> {
         } else {
             Vec::new()
         };
-        EdgePlanes { rig, z_range, planes }
+        let pinhole_camera = rig.camera.distortion == [0.0; 5];
+        EdgePlanes { rig, z_range, planes, pinhole_camera }
+    }
+
+    /// The depth of [`EdgePlanes::triangulate`], in closed form for a camera without distortion (the
+    /// same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]).
+    #[inline(always)]
+    fn depth(&self, pixel: DVec2, i: usize) -> Option<f64> {
+        let camera = &self.rig.camera;
+        let Some(&(normal, d)) = self.planes.get(i).filter(|_| self.pinhole_camera) else {
+            return self.triangulate(pixel, i).map(|p| p.z);
+        };
+        let ny = (pixel.y - camera.cy) / camera.fy;
+        let ray = DVec3::new((pixel.x - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0);
+        let denominator = normal.dot(ray);
+        if denominator.abs() <= 1e-12 {
+            return None;
+        }
+        let z = d / denominator;
+        let point = ray * z;
+        let m = &self.rig.projector_from_camera;
+        let in_front = m.matrix3.x_axis.z * point.x
+            + m.matrix3.y_axis.z * point.y
+            + m.matrix3.z_axis.z * point.z
+            + m.translation.z
+            > 1e-9;
+        (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z)
     }
 
     /// The camera-frame point of `pixel` on edge `i`'s plane, within the depth range.
@@ -204,6 +232,13 @@ impl<'a> EdgePlanes<'a> {
             None => self.rig.triangulate(pixel, self.rig.pattern.edge(i), self.z_range.0, self.z_range.1),
         }
     }
+}
+
+/// `x.round()` for `x ≥ 0` (halves up) as an index, without the library call `round` compiles to on
+/// x86-64 before SSE4.1; `x + 0.5` is exact for the pixel coordinates this takes.
+fn round_up_half(x: f64) -> usize {
+    // through i64: one conversion instruction, where one to usize takes several
+    (x + 0.5) as i64 as usize
 }
 
 /// Colours (3 bits each) packed into a key, the first in the highest bits.
@@ -297,7 +332,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     let used: u16 = codes.iter().map(|c| 1u16 << c).fold(0, |a, b| a | b);
     let windows = WindowIndex::new(&codes, n);
     // gamma undone by table: 256 values
-    let table: Vec<f64> = (0..=255u8).map(|v| (v as f64 / 255.0).powf(params.gamma)).collect();
+    let table: [f64; 256] = std::array::from_fn(|v| (v as f64 / 255.0).powf(params.gamma));
     // the projector's colour from the camera's: the crosstalk undone (negative parts are noise)
     let unmix = rig.color_crosstalk.map(|m| m.inverse());
     let linear = |p: [u8; 3]| {
@@ -310,39 +345,56 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     // without a crosstalk to undo, a pixel's class follows from its bytes alone: the brightest byte
     // and a threshold per brightest byte (the same decision as `classify` on the linear values)
     let thresholds = byte_thresholds(&table, params.min_signal);
-    let class = |p: [u8; 3]| -> Option<u8> {
+    // (a threshold of 256 for a dark brightest byte: no channel passes, class 0, unknown)
+    let thresholds: [u16; 256] = std::array::from_fn(|m| if thresholds[m].1 { thresholds[m].0 as u16 } else { 256 });
+    // a colour the slide never shows is a blurred transition between two stripes: unknown (0; no
+    // pixel classifies as 0, black, since its brightest channel always passes)
+    let shown: [u8; 8] = std::array::from_fn(|c| if used & (1 << c) != 0 { c as u8 } else { 0 });
+    let class = |p: [u8; 3]| -> u8 {
         if unmix.is_some() {
-            return classify(linear(p), params.min_signal);
+            return classify(linear(p), params.min_signal).map_or(0, |c| shown[c as usize]);
         }
-        let m = p[0].max(p[1]).max(p[2]);
-        let (t, lit) = thresholds[m as usize];
-        lit.then(|| (p[0] >= t) as u8 | ((p[1] >= t) as u8) << 1 | ((p[2] >= t) as u8) << 2)
+        let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
+        let c = (p[0] as u16 >= t) as usize | ((p[1] as u16 >= t) as usize) << 1 | ((p[2] as u16 >= t) as usize) << 2;
+        shown[c]
     };
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
     let mut rows: Vec<Vec<Run>> = Vec::with_capacity(h);
-    let mut colors: Vec<Option<u8>> = Vec::with_capacity(w);
-    let mut votes: Vec<Votes> = Vec::new();
+    let mut starts: Vec<u32> = Vec::new();
+    let (mut classes, mut changes): (Vec<u8>, Vec<u64>) = (Vec::with_capacity(w), Vec::new());
+    let key_mask = if 3 * n >= 64 { u64::MAX } else { (1u64 << (3 * n)) - 1 };
     let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
     let edges = EdgePlanes::new(rig, params.z_range);
     for y in 0..h {
         let row = &rgb[y * w..(y + 1) * w];
-        colors.clear();
-        // a colour the slide never shows is a blurred transition between two stripes: unknown
-        colors.extend(row.iter().map(|p| class(*p).filter(|k| used & (1 << k) != 0)));
+        // each pixel's colour, then a bit per pixel where it differs from the one before (without a
+        // branch per pixel: stripes change every few pixels), then the runs between those bits
+        classes.clear();
+        classes.extend(row.iter().map(|p| class(*p)));
+        changes.clear();
+        changes.extend((0..w.div_ceil(64)).map(|k| {
+            let (lo, hi) = (64 * k, (64 * k + 64).min(w));
+            (lo.max(1)..hi).fold(0u64, |bits, x| bits | ((classes[x] != classes[x - 1]) as u64) << (x - lo))
+        }));
         let mut runs: Vec<Run> = Vec::new();
-        let mut x = 0;
-        while x < w {
-            let Some(c) = colors[x] else {
-                x += 1;
-                continue;
-            };
-            let start = x;
-            while x < w && colors[x] == Some(c) {
-                x += 1;
+        let mut start = 0;
+        let mut close = |end: usize, start: usize| {
+            let color = classes[start];
+            if color != 0 && end - start >= params.min_run_px {
+                runs.push(Run { start, end, color, index: None });
             }
-            if x - start >= params.min_run_px {
-                runs.push(Run { start, end: x, color: c, index: None });
+        };
+        for (word_index, word) in changes.iter().enumerate() {
+            let mut word = *word;
+            while word != 0 {
+                let x = word_index * 64 + word.trailing_zeros() as usize;
+                close(x, start);
+                start = x;
+                word &= word - 1;
             }
+        }
+        if w > 0 {
+            close(w, start);
         }
         if params.identity == Identity::MultiPassDp {
             multi_pass_dp(&codes, &mut runs);
@@ -350,21 +402,31 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             continue;
         }
         // votes: run k at position j of a window starting at stripe i is stripe i + j
-        votes.clear();
-        votes.resize(runs.len(), Votes::default());
-        for k in 0..runs.len().saturating_sub(n - 1) {
-            // a window must be contiguous: no gap wider than a few pixels between its runs
-            if !(k..k + n - 1).all(|j| runs[j + 1].start <= runs[j].end + 3) {
-                continue;
-            }
-            if let Some(i) = windows.get(pack(runs[k..k + n].iter().map(|r| r.color))) {
-                for j in 0..n {
-                    votes[k + j].add(i + j);
-                }
+        // the first stripe of the window of runs starting at each run, u32::MAX for none; a window
+        // must be contiguous: no gap wider than a few pixels between its runs (the key and the
+        // contiguous stretch roll along the row)
+        starts.clear();
+        starts.resize(runs.len(), u32::MAX);
+        let (mut key, mut stretch) = (0u64, 0usize);
+        for k in 0..runs.len() {
+            key = (key << 3 | runs[k].color as u64) & key_mask;
+            stretch = if k > 0 && runs[k].start <= runs[k - 1].end + 3 { stretch + 1 } else { 1 };
+            if stretch >= n
+                && let Some(i) = windows.get(key)
+            {
+                starts[k + 1 - n] = i as u32;
             }
         }
-        for (r, v) in runs.iter_mut().zip(&votes) {
-            r.index = v.best();
+        // run r is stripe i + (r − k) of each window starting at run k that holds it; in the order
+        // of the windows, the first among equals kept
+        for (r, run) in runs.iter_mut().enumerate() {
+            let mut votes = Votes::default();
+            for (k, start) in starts.iter().enumerate().take(r + 1).skip((r + 1).saturating_sub(n)) {
+                if *start != u32::MAX {
+                    votes.add(*start as usize + r - k);
+                }
+            }
+            run.index = votes.best();
         }
         identify_short_groups(rig, &edges, lines, &codes, &mut runs, y, centre, params);
         rows.push(runs);
@@ -403,6 +465,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     }
     let edge_planes = edges;
     let mut edges: Vec<(f64, f64)> = Vec::new(); // (x, depth)
+    let (mut lin, mut gradient): (Vec<[f64; 3]>, Vec<f64>) = (Vec::with_capacity(w), Vec::with_capacity(w));
     for (y, runs) in rows.iter().enumerate() {
         let row = &rgb[y * w..(y + 1) * w];
         for r in runs {
@@ -412,13 +475,16 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
         // edges between consecutive stripes
         edges.clear();
-        let grad = |x: usize| -> f64 {
-            if x == 0 || x + 1 >= w {
-                return 0.0;
-            }
-            let (a, b) = (linear(row[x - 1]), linear(row[x + 1]));
-            (0..3).map(|c| (b[c] - a[c]).abs()).sum()
-        };
+        // the colour gradient along the row (central differences of linear light, 0 at the ends)
+        lin.clear();
+        lin.extend(row.iter().map(|p| linear(*p)));
+        gradient.clear();
+        gradient.resize(w, 0.0);
+        for x in 1..w.saturating_sub(1) {
+            let (a, b) = (lin[x - 1], lin[x + 1]);
+            gradient[x] = (b[0] - a[0]).abs() + (b[1] - a[1]).abs() + (b[2] - a[2]).abs();
+        }
+        let grad = |x: usize| gradient[x];
         for pair in runs.windows(2) {
             let (Some(a), Some(b)) = (pair[0].index, pair[1].index) else { continue };
             if b != a + 1 || pair[1].start > pair[0].end + 3 {
@@ -427,17 +493,21 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             // the fastest colour change between the two runs: from the first's last pixel to the
             // second's first (a wider search reaches the next edge when stripes are 2–3 px wide)
             let (lo, hi) = (pair[0].end.saturating_sub(1).max(1), pair[1].start.min(w - 2));
-            let Some(peak) = (lo..=hi.max(lo)).max_by(|p, q| grad(*p).total_cmp(&grad(*q))) else {
-                continue;
-            };
+            // (the last of equal maxima)
+            let mut peak = lo;
+            for x in lo + 1..=hi {
+                if grad(x) >= grad(peak) {
+                    peak = x;
+                }
+            }
             let (g0, g1, g2) = (grad(peak.saturating_sub(1)), grad(peak), grad(peak + 1));
             let denom = g0 - 2.0 * g1 + g2;
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             let xe = peak as f64 + shift;
-            if let Some(p) = edge_planes.triangulate(lines.pixel(xe, y), b) {
-                edges.push((xe, p.z));
-                let xi = xe.round().clamp(0.0, (w - 1) as f64) as usize;
-                out.depth[y * w + xi] = p.z as f32;
+            if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b) {
+                edges.push((xe, z));
+                let xi = round_up_half(xe.max(0.0)).min(w - 1);
+                out.depth[y * w + xi] = z as f32;
                 out.confidence[y * w + xi] = 1.0;
             }
         }
@@ -453,14 +523,16 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
             // edges at this run's left and right ends: first ≥ start − 1, split ≥ mid, past > end
             let mid = 0.5 * (r.start + r.end) as f64;
-            let advance = |k: &mut usize, before: &dyn Fn(f64) -> bool| {
-                while *k < edges.len() && before(edges[*k].0) {
-                    *k += 1;
-                }
-            };
-            advance(&mut first, &|x| x < r.start as f64 - 1.0);
-            advance(&mut split, &|x| x < mid);
-            advance(&mut past, &|x| x <= r.end as f64);
+            let (start, end) = (r.start as f64 - 1.0, r.end as f64);
+            while first < edges.len() && edges[first].0 < start {
+                first += 1;
+            }
+            while split < edges.len() && edges[split].0 < mid {
+                split += 1;
+            }
+            while past < edges.len() && edges[past].0 <= end {
+                past += 1;
+            }
             let left = (first < split).then_some(first);
             let right = (split < past).then(|| past - 1);
             let slope = |k: usize, towards: isize| {
@@ -484,9 +556,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             };
             match (left, right) {
                 // only a left edge: the run runs on to its end
-                (Some(k), None) => fill(edges[k], slope(k, 1), (edges[k].0.round() as usize + 1)..r.end),
+                (Some(k), None) => fill(edges[k], slope(k, 1), (round_up_half(edges[k].0) + 1)..r.end),
                 // only a right edge: from the run's start
-                (None, Some(k)) => fill(edges[k], slope(k, -1), r.start..(edges[k].0.round() as usize).min(w)),
+                (None, Some(k)) => fill(edges[k], slope(k, -1), r.start..round_up_half(edges[k].0).min(w)),
                 _ => {}
             }
         }
@@ -496,13 +568,14 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             if (za - zb).abs() > params.max_step_mm || xb - xa > 12.0 {
                 continue;
             }
-            let (a, b) = (xa.round() as usize + 1, xb.round() as usize);
-            for x in a..b.min(w) {
-                if out.confidence[y * w + x] == 0.0 {
-                    let t = (x as f64 - xa) / (xb - xa);
-                    out.depth[y * w + x] = (za + (zb - za) * t) as f32;
-                    out.confidence[y * w + x] = 0.5;
-                }
+            let (a, b) = (round_up_half(xa) + 1, round_up_half(xb));
+            let b = b.min(w).max(a);
+            let (depth, confidence) = (&mut out.depth[y * w + a..y * w + b], &mut out.confidence[y * w + a..y * w + b]);
+            for (k, (z, c)) in depth.iter_mut().zip(confidence.iter_mut()).enumerate() {
+                let t = ((a + k) as f64 - xa) / (xb - xa);
+                let empty = *c == 0.0;
+                *z = if empty { (za + (zb - za) * t) as f32 } else { *z };
+                *c = if empty { 0.5 } else { *c };
             }
         }
     }
@@ -592,45 +665,57 @@ fn multi_pass_dp(codes: &[u8], runs: &mut [Run]) {
 /// `max_step` from the median of the decoded ones within two rows above and below it (at least two
 /// of them) is made unknown.
 fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
-    let depth = out.depth.clone();
+    // the depths as they were before this pass, for the two rows above (the rows below are not
+    // changed yet)
+    let mut before: [Vec<f32>; 2] = [Vec::new(), Vec::new()];
+    let empty = vec![0f32; w];
     for y in 0..h {
-        let rows: Vec<&[f32]> = (y.saturating_sub(2)..(y + 3).min(h))
-            .filter(|yy| *yy != y)
-            .map(|yy| &depth[yy * w..(yy + 1) * w])
-            .collect();
+        let row_of = |yy: usize| &out.depth[yy * w..(yy + 1) * w];
+        let above = |k: usize| if y >= k { before[(y - k) % 2].as_slice() } else { empty.as_slice() };
+        let below = |k: usize| if y + k < h { row_of(y + k) } else { empty.as_slice() };
+        let rows = [above(2), above(1), below(1), below(2)];
+        let z_row = row_of(y);
+        let mut cleared: Vec<usize> = Vec::new();
         for x in 0..w {
-            let z = depth[y * w + x];
+            let z = z_row[x];
             if z <= 0.0 {
                 continue;
             }
-            let mut around = [0f32; 4];
-            let mut n = 0;
-            for r in &rows {
-                let v = r[x];
-                if v > 0.0 {
-                    around[n] = v;
-                    n += 1;
+            let values = [rows[0][x], rows[1][x], rows[2][x], rows[3][x]];
+            let median = if values.iter().all(|v| *v > 0.0) {
+                // the mean of the middle two: the sum less the least and the greatest
+                let [a, b, c, d] = values;
+                let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
+                0.5 * (a + b + c + d - lo - hi)
+            } else {
+                let mut around = [0f32; 4];
+                let mut n = 0;
+                for v in values {
+                    if v > 0.0 {
+                        around[n] = v;
+                        n += 1;
+                    }
                 }
-            }
-            let median = match n {
-                2 => 0.5 * (around[0] + around[1]),
-                3 => {
-                    let [a, b, c] = [around[0], around[1], around[2]];
-                    a.min(b).max(a.max(b).min(c))
+                match n {
+                    2 => 0.5 * (around[0] + around[1]),
+                    3 => {
+                        let [a, b, c] = [around[0], around[1], around[2]];
+                        a.min(b).max(a.max(b).min(c))
+                    }
+                    _ => continue,
                 }
-                4 => {
-                    // the mean of the middle two: the sum less the least and the greatest
-                    let [a, b, c, d] = around;
-                    let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
-                    0.5 * (a + b + c + d - lo - hi)
-                }
-                _ => continue,
             };
             if ((z - median) as f64).abs() > max_step {
-                let i = y * w + x;
-                out.depth[i] = 0.0;
-                out.confidence[i] = 0.0;
+                cleared.push(x);
             }
+        }
+        // this row as it was, for the two rows below
+        let slot = &mut before[y % 2];
+        slot.clear();
+        slot.extend_from_slice(z_row);
+        for x in cleared {
+            out.depth[y * w + x] = 0.0;
+            out.confidence[y * w + x] = 0.0;
         }
     }
 }
@@ -663,11 +748,16 @@ fn identify_short_groups(
     if !group_exists {
         return;
     }
-    let known: Vec<(f64, f64)> =
-        runs.iter().filter_map(|r| depth_of(r).map(|z| (0.5 * (r.start + r.end) as f64, z))).collect();
-    if known.is_empty() {
-        return;
-    }
+    // the runs identified before this pass, their depths computed when first needed (NaN: not yet,
+    // None: no depth)
+    let identified: Vec<Option<usize>> = runs.iter().map(|r| r.index).collect();
+    let mut depths: Vec<Option<f64>> = vec![Some(f64::NAN); runs.len()];
+    let mut depth_at = |j: usize, runs: &[Run]| -> Option<f64> {
+        if depths[j].is_some_and(f64::is_nan) {
+            depths[j] = identified[j].and_then(|i| depth_of(&Run { index: Some(i), ..runs[j] }));
+        }
+        depths[j]
+    };
     let mut k = 0;
     while k < runs.len() {
         if runs[k].index.is_some() {
@@ -682,11 +772,24 @@ fn identify_short_groups(
         let m = end - k;
         if m >= 2 {
             let x_mid = 0.5 * (runs[k].start + runs[end - 1].end) as f64;
-            let z_ref = known
-                .iter()
-                .min_by(|a, b| (a.0 - x_mid).abs().total_cmp(&(b.0 - x_mid).abs()))
-                .map(|k| k.1)
-                .unwrap_or(0.0);
+            // the nearest run (by its centre) with a depth: the first one on either side, the left one
+            // among equals (runs are in x order)
+            let centre_distance = |r: &Run| (0.5 * (r.start + r.end) as f64 - x_mid).abs();
+            let left = (0..k).rev().find_map(|j| depth_at(j, runs).map(|z| (centre_distance(&runs[j]), z)));
+            let right = (end..runs.len()).find_map(|j| depth_at(j, runs).map(|z| (centre_distance(&runs[j]), z)));
+            let z_ref = match (left, right) {
+                (Some(l), Some(r)) => {
+                    if l.0 <= r.0 {
+                        l.1
+                    } else {
+                        r.1
+                    }
+                }
+                (Some(l), None) => l.1,
+                (None, Some(r)) => r.1,
+                // no run of the row has a depth
+                (None, None) => return,
+            };
             let boundary = lines.pixel(runs[k].end as f64 - 0.5, y);
             let mut found: Option<usize> = None;
             let mut count = 0;
