@@ -1,4 +1,5 @@
-//! Benchmark: decoding one simulated 640×480 colour-stripe capture of a hand over a desk (one core).
+//! Benchmark: decoding one simulated 640×480 colour-stripe capture of a hand over a desk, on one core
+//! and with the rows on rayon's threads.
 //!
 //! `cargo bench -p mlfm-ranging`
 
@@ -28,5 +29,12 @@ fn capture() -> (Rig, Capture) {
 fn decode_640x480(bencher: divan::Bencher) {
     let (rig, capture) = capture();
     let params = DecodeParams::default();
+    bencher.bench_local(|| decode(&rig, black_box(&capture.rgb), &params).map(|d| d.depth.len()));
+}
+
+#[divan::bench]
+fn decode_640x480_rayon(bencher: divan::Bencher) {
+    let (rig, capture) = capture();
+    let params = DecodeParams { parallel: true, ..DecodeParams::default() };
     bencher.bench_local(|| decode(&rig, black_box(&capture.rgb), &params).map(|d| d.depth.len()));
 }

@@ -27,6 +27,7 @@
 //!    are interpolated with a lower confidence.
 
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 
 use crate::{Orientation, Rig};
 
@@ -47,6 +48,8 @@ pub struct DecodeParams {
     pub max_step_mm: f64,
     /// How runs get their stripe identities.
     pub identity: Identity,
+    /// Decode the rows on rayon's threads (the same output).
+    pub parallel: bool,
 }
 
 /// How [`decode`] identifies the stripes of a row's colour runs.
@@ -73,6 +76,7 @@ impl Default for DecodeParams {
             z_range: (150.0, 2000.0),
             max_step_mm: 15.0,
             identity: Identity::Windows,
+            parallel: false,
         }
     }
 }
@@ -99,6 +103,23 @@ fn classify(c: [f64; 3], min_signal: f64) -> Option<u8> {
 
 fn code_of(rgb: [u8; 3]) -> u8 {
     (0..3).filter(|k| rgb[*k] >= 128).map(|k| 1u8 << k).sum()
+}
+
+/// Buffers reused from row to row (one set per thread).
+#[derive(Default)]
+struct RowScratch {
+    /// Each pixel's colour class.
+    classes: Vec<u8>,
+    /// A bit per pixel where the class changes.
+    changes: Vec<u64>,
+    /// Per run, the first stripe of the window starting there.
+    starts: Vec<u32>,
+    /// The row's edges: (x, depth).
+    edges: Vec<(f64, f64)>,
+    /// The row in linear light.
+    lin: Vec<[f64; 3]>,
+    /// The colour gradient along the row.
+    gradient: Vec<f64>,
 }
 
 /// One colour run along a row.
@@ -359,13 +380,12 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         shown[c]
     };
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
-    let mut rows: Vec<Vec<Run>> = Vec::with_capacity(h);
-    let mut starts: Vec<u32> = Vec::new();
-    let (mut classes, mut changes): (Vec<u8>, Vec<u64>) = (Vec::with_capacity(w), Vec::new());
     let key_mask = if 3 * n >= 64 { u64::MAX } else { (1u64 << (3 * n)) - 1 };
     let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
     let edges = EdgePlanes::new(rig, params.z_range);
-    for y in 0..h {
+    // each row's colour runs and their stripe identities (rows apart)
+    let runs_of_row = |y: usize, scratch: &mut RowScratch| -> Vec<Run> {
+        let RowScratch { classes, changes, starts, .. } = scratch;
         let row = &rgb[y * w..(y + 1) * w];
         // each pixel's colour, then a bit per pixel where it differs from the one before (without a
         // branch per pixel: stripes change every few pixels), then the runs between those bits
@@ -398,8 +418,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
         if params.identity == Identity::MultiPassDp {
             multi_pass_dp(&codes, &mut runs);
-            rows.push(runs);
-            continue;
+            return runs;
         }
         // votes: run k at position j of a window starting at stripe i is stripe i + j
         // the first stripe of the window of runs starting at each run, u32::MAX for none; a window
@@ -429,8 +448,14 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             run.index = votes.best();
         }
         identify_short_groups(rig, &edges, lines, &codes, &mut runs, y, centre, params);
-        rows.push(runs);
-    }
+        runs
+    };
+    let mut rows: Vec<Vec<Run>> = if params.parallel {
+        (0..h).into_par_iter().map_init(RowScratch::default, |scratch, y| runs_of_row(y, scratch)).collect()
+    } else {
+        let mut scratch = RowScratch::default();
+        (0..h).map(|y| runs_of_row(y, &mut scratch)).collect()
+    };
     // stripes run along columns: a run still unknown takes the index of the run of its colour that
     // overlaps it in the row above, or below (down, then up)
     for pass in 0..2 {
@@ -464,13 +489,15 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
     }
     let edge_planes = edges;
-    let mut edges: Vec<(f64, f64)> = Vec::new(); // (x, depth)
-    let (mut lin, mut gradient): (Vec<[f64; 3]>, Vec<f64>) = (Vec::with_capacity(w), Vec::with_capacity(w));
-    for (y, runs) in rows.iter().enumerate() {
+    // each row's edges triangulated, the depths between and beyond them (rows apart)
+    let depth_of_row = |y: usize, out: (&mut [f32], &mut [f32], &mut [i32]), scratch: &mut RowScratch| {
+        let (depth_row, confidence_row, stripe_row) = out;
+        let RowScratch { edges, lin, gradient, .. } = scratch;
+        let runs = &rows[y];
         let row = &rgb[y * w..(y + 1) * w];
         for r in runs {
             if let Some(i) = r.index {
-                out.stripe[y * w + r.start..y * w + r.end].fill(i as i32);
+                stripe_row[r.start..r.end].fill(i as i32);
             }
         }
         // edges between consecutive stripes
@@ -507,8 +534,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b) {
                 edges.push((xe, z));
                 let xi = round_up_half(xe.max(0.0)).min(w - 1);
-                out.depth[y * w + xi] = z as f32;
-                out.confidence[y * w + xi] = 1.0;
+                depth_row[xi] = z as f32;
+                confidence_row[xi] = 1.0;
             }
         }
         // beyond the last edge of a surface, over the rest of that run (a hand's outline, a shadow's):
@@ -548,9 +575,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             };
             let mut fill = |from: (f64, f64), s: f64, xs: std::ops::Range<usize>| {
                 for x in xs {
-                    if out.confidence[y * w + x] == 0.0 {
-                        out.depth[y * w + x] = (from.1 + s * (x as f64 - from.0)) as f32;
-                        out.confidence[y * w + x] = 0.4;
+                    if confidence_row[x] == 0.0 {
+                        depth_row[x] = (from.1 + s * (x as f64 - from.0)) as f32;
+                        confidence_row[x] = 0.4;
                     }
                 }
             };
@@ -570,7 +597,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
             let (a, b) = (round_up_half(xa) + 1, round_up_half(xb));
             let b = b.min(w).max(a);
-            let (depth, confidence) = (&mut out.depth[y * w + a..y * w + b], &mut out.confidence[y * w + a..y * w + b]);
+            let (depth, confidence) = (&mut depth_row[a..b], &mut confidence_row[a..b]);
             for (k, (z, c)) in depth.iter_mut().zip(confidence.iter_mut()).enumerate() {
                 let t = ((a + k) as f64 - xa) / (xb - xa);
                 let empty = *c == 0.0;
@@ -578,8 +605,24 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
                 *c = if empty { 0.5 } else { *c };
             }
         }
+    };
+    if params.parallel {
+        let Decoded { depth, confidence, stripe } = &mut out;
+        depth
+            .par_chunks_mut(w)
+            .zip(confidence.par_chunks_mut(w))
+            .zip(stripe.par_chunks_mut(w))
+            .enumerate()
+            .for_each_init(RowScratch::default, |scratch, (y, ((d, c), s))| depth_of_row(y, (d, c, s), scratch));
+    } else {
+        let mut scratch = RowScratch::default();
+        let Decoded { depth, confidence, stripe } = &mut out;
+        for (y, ((d, c), s)) in depth.chunks_mut(w).zip(confidence.chunks_mut(w)).zip(stripe.chunks_mut(w)).enumerate()
+        {
+            depth_of_row(y, (d, c, s), &mut scratch);
+        }
     }
-    remove_row_streaks(&mut out, w, h, params.max_step_mm);
+    remove_row_streaks(&mut out, w, h, params.max_step_mm, params.parallel);
     out
 }
 
@@ -664,58 +707,80 @@ fn multi_pass_dp(codes: &[u8], runs: &mut [Run]) {
 /// puts a whole run at a wrong depth, one row tall: a decoded pixel whose depth differs by more than
 /// `max_step` from the median of the decoded ones within two rows above and below it (at least two
 /// of them) is made unknown.
-fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64) {
+fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64, parallel: bool) {
+    let empty = vec![0f32; w];
+    if parallel {
+        let depth = out.depth.clone();
+        let row = |yy: usize| &depth[yy * w..(yy + 1) * w];
+        out.depth.par_chunks_mut(w).zip(out.confidence.par_chunks_mut(w)).enumerate().for_each_init(
+            Vec::new,
+            |cleared, (y, (d, c))| {
+                let near = |yy: Option<usize>| yy.filter(|yy| *yy < h).map_or(empty.as_slice(), row);
+                let rows = [near(y.checked_sub(2)), near(y.checked_sub(1)), near(Some(y + 1)), near(Some(y + 2))];
+                streaks_of_row(row(y), rows, max_step, cleared);
+                for x in cleared.iter() {
+                    (d[*x], c[*x]) = (0.0, 0.0);
+                }
+            },
+        );
+        return;
+    }
     // the depths as they were before this pass, for the two rows above (the rows below are not
     // changed yet)
     let mut before: [Vec<f32>; 2] = [Vec::new(), Vec::new()];
-    let empty = vec![0f32; w];
+    let mut cleared = Vec::new();
     for y in 0..h {
         let row_of = |yy: usize| &out.depth[yy * w..(yy + 1) * w];
         let above = |k: usize| if y >= k { before[(y - k) % 2].as_slice() } else { empty.as_slice() };
         let below = |k: usize| if y + k < h { row_of(y + k) } else { empty.as_slice() };
-        let rows = [above(2), above(1), below(1), below(2)];
         let z_row = row_of(y);
-        let mut cleared: Vec<usize> = Vec::new();
-        for x in 0..w {
-            let z = z_row[x];
-            if z <= 0.0 {
-                continue;
-            }
-            let values = [rows[0][x], rows[1][x], rows[2][x], rows[3][x]];
-            let median = if values.iter().all(|v| *v > 0.0) {
-                // the mean of the middle two: the sum less the least and the greatest
-                let [a, b, c, d] = values;
-                let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
-                0.5 * (a + b + c + d - lo - hi)
-            } else {
-                let mut around = [0f32; 4];
-                let mut n = 0;
-                for v in values {
-                    if v > 0.0 {
-                        around[n] = v;
-                        n += 1;
-                    }
-                }
-                match n {
-                    2 => 0.5 * (around[0] + around[1]),
-                    3 => {
-                        let [a, b, c] = [around[0], around[1], around[2]];
-                        a.min(b).max(a.max(b).min(c))
-                    }
-                    _ => continue,
-                }
-            };
-            if ((z - median) as f64).abs() > max_step {
-                cleared.push(x);
-            }
-        }
+        streaks_of_row(z_row, [above(2), above(1), below(1), below(2)], max_step, &mut cleared);
         // this row as it was, for the two rows below
         let slot = &mut before[y % 2];
         slot.clear();
         slot.extend_from_slice(z_row);
-        for x in cleared {
+        for x in cleared.iter() {
             out.depth[y * w + x] = 0.0;
             out.confidence[y * w + x] = 0.0;
+        }
+    }
+}
+
+/// The pixels of `z_row` [`remove_row_streaks`] clears, given the rows two and one above and one and
+/// two below (zeros beyond the image), into `cleared`.
+fn streaks_of_row(z_row: &[f32], rows: [&[f32]; 4], max_step: f64, cleared: &mut Vec<usize>) {
+    cleared.clear();
+    for (x, z) in z_row.iter().enumerate() {
+        let z = *z;
+        if z <= 0.0 {
+            continue;
+        }
+        let values = [rows[0][x], rows[1][x], rows[2][x], rows[3][x]];
+        let median = if values.iter().all(|v| *v > 0.0) {
+            // the mean of the middle two: the sum less the least and the greatest
+            let [a, b, c, d] = values;
+            let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
+            0.5 * (a + b + c + d - lo - hi)
+        } else {
+            let mut around = [0f32; 4];
+            let mut n = 0;
+            for v in values {
+                if v > 0.0 {
+                    around[n] = v;
+                    n += 1;
+                }
+            }
+            match n {
+                2 => 0.5 * (around[0] + around[1]),
+                3 => {
+                    let [a, b, c] = [around[0], around[1], around[2]];
+                    a.min(b).max(a.max(b).min(c))
+                }
+                _ => continue,
+            }
+        };
+        if ((z - median) as f64).abs() > max_step {
+            cleared.push(x);
         }
     }
 }

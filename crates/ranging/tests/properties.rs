@@ -174,6 +174,9 @@ proptest! {
             let params = mlfm_ranging::DecodeParams { identity, ..Default::default() };
             let decoded = mlfm_ranging::decode(&rig, &pixels, &params).unwrap();
             prop_assert!(decoded.depth.iter().all(|z| z.is_finite() && *z >= 0.0));
+            // the rows on rayon's threads: the same output
+            let parallel = mlfm_ranging::DecodeParams { parallel: true, ..params };
+            prop_assert_eq!(mlfm_ranging::decode(&rig, &pixels, &parallel).unwrap(), decoded);
         }
     }
 }
@@ -194,6 +197,9 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     let scene = Scene::default().with_skin(&model.skin, &skinned).unwrap().with_plane(desk);
     let capture = simulate(&rig, &scene, &CaptureParams::default());
     let decoded = decode(&rig, &capture.rgb, &DecodeParams::default()).unwrap();
+    // the rows on rayon's threads give the same output bit for bit
+    let parallel = DecodeParams { parallel: true, ..DecodeParams::default() };
+    assert!(decode(&rig, &capture.rgb, &parallel).unwrap() == decoded, "the parallel decode differs");
     let hand = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
     let desk = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
     println!("hand {hand:?}\ndesk {desk:?}");
@@ -249,6 +255,8 @@ fn horizontal_stripes_decode_like_vertical_ones() {
     for rig in [&vertical, &horizontal] {
         let capture = ball_and_wall(rig, &CaptureParams::default());
         let decoded = decode(rig, &capture.rgb, &params).unwrap();
+        let parallel = DecodeParams { parallel: true, ..params.clone() };
+        assert!(decode(rig, &capture.rgb, &parallel).unwrap() == decoded, "the parallel decode differs");
         let ball = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
         let wall = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
         println!("{:?}: ball {ball}\n          wall {wall}", rig.pattern.orientation);

@@ -179,7 +179,7 @@ fn run(cli: Cli) -> Result<()> {
                 IdentityArg::Windows => mlfm_ranging::Identity::Windows,
                 IdentityArg::MultiPassDp => mlfm_ranging::Identity::MultiPassDp,
             };
-            range(&capture, &rig, &out, &mlfm_ranging::DecodeParams { identity, ..Default::default() })
+            range(&capture, &rig, &out, &mlfm_ranging::DecodeParams { identity, parallel: true, ..Default::default() })
         }
         Command::CalibrateColors { capture, rig, out } => calibrate_colors(&capture, &rig, &out),
     }
