@@ -221,16 +221,29 @@ impl<'a> EdgePlanes<'a> {
         EdgePlanes { rig, z_range, planes, pinhole_camera }
     }
 
-    /// The depth of [`EdgePlanes::triangulate`], in closed form for a camera without distortion (the
-    /// same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]).
+    /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without distortion (the
+    /// same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with distortion, the ray
+    /// undistorted by Newton's method from `near` (the last edge's along the line, updated here).
     #[inline(always)]
-    fn depth(&self, pixel: DVec2, i: usize) -> Option<f64> {
+    fn depth(&self, pixel: DVec2, i: usize, near: &mut Option<DVec2>) -> Option<f64> {
         let camera = &self.rig.camera;
-        let Some(&(normal, d)) = self.planes.get(i).filter(|_| self.pinhole_camera) else {
-            return self.triangulate(pixel, i).map(|p| p.z);
+        let ray = if self.pinhole_camera {
+            let ny = (pixel.y - camera.cy) / camera.fy;
+            DVec3::new((pixel.x - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0)
+        } else {
+            let n = match *near {
+                Some(guess) => camera.normalise_near(pixel, guess),
+                None => camera.normalise(pixel),
+            };
+            *near = Some(n);
+            DVec3::new(n.x, n.y, 1.0)
         };
-        let ny = (pixel.y - camera.cy) / camera.fy;
-        let ray = DVec3::new((pixel.x - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0);
+        let Some(&(normal, d)) = self.planes.get(i) else {
+            return self
+                .rig
+                .triangulate_ray(ray, self.rig.pattern.edge(i), self.z_range.0, self.z_range.1)
+                .map(|p| p.z);
+        };
         let denominator = normal.dot(ray);
         if denominator.abs() <= 1e-12 {
             return None;
@@ -246,11 +259,12 @@ impl<'a> EdgePlanes<'a> {
         (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z)
     }
 
-    /// The camera-frame point of `pixel` on edge `i`'s plane, within the depth range.
-    fn triangulate(&self, pixel: DVec2, i: usize) -> Option<DVec3> {
+    /// The camera-frame point of an undistorted camera ray (`(x, y, 1)`) on edge `i`'s plane, within the
+    /// depth range.
+    fn triangulate_ray(&self, ray: DVec3, i: usize) -> Option<DVec3> {
         match self.planes.get(i) {
-            Some(plane) => self.rig.on_plane(self.rig.camera.ray(pixel), *plane, self.z_range.0, self.z_range.1),
-            None => self.rig.triangulate(pixel, self.rig.pattern.edge(i), self.z_range.0, self.z_range.1),
+            Some(plane) => self.rig.on_plane(ray, *plane, self.z_range.0, self.z_range.1),
+            None => self.rig.triangulate_ray(ray, self.rig.pattern.edge(i), self.z_range.0, self.z_range.1),
         }
     }
 }
@@ -512,6 +526,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             gradient[x] = (b[0] - a[0]).abs() + (b[1] - a[1]).abs() + (b[2] - a[2]).abs();
         }
         let grad = |x: usize| gradient[x];
+        // the last edge's undistorted ray: where the next one's undistortion starts
+        let mut near: Option<DVec2> = None;
         for pair in runs.windows(2) {
             let (Some(a), Some(b)) = (pair[0].index, pair[1].index) else { continue };
             if b != a + 1 || pair[1].start > pair[0].end + 3 {
@@ -531,7 +547,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let denom = g0 - 2.0 * g1 + g2;
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             let xe = peak as f64 + shift;
-            if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b) {
+            if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b, &mut near) {
                 edges.push((xe, z));
                 let xi = round_up_half(xe.max(0.0)).min(w - 1);
                 depth_row[xi] = z as f32;
@@ -855,14 +871,14 @@ fn identify_short_groups(
                 // no run of the row has a depth
                 (None, None) => return,
             };
-            let boundary = lines.pixel(runs[k].end as f64 - 0.5, y);
+            let boundary_ray = rig.camera.ray(lines.pixel(runs[k].end as f64 - 0.5, y));
             let mut found: Option<usize> = None;
             let mut count = 0;
             for i in 0..codes.len().saturating_sub(m - 1) {
                 if (0..m).any(|j| codes[i + j] != runs[k + j].color) {
                     continue;
                 }
-                let Some(p) = edges.triangulate(boundary, i + 1) else {
+                let Some(p) = edges.triangulate_ray(boundary_ray, i + 1) else {
                     continue;
                 };
                 if p.z >= z_ref - 250.0 && p.z <= z_ref + 30.0 {

@@ -82,6 +82,45 @@ impl Device {
         n
     }
 
+    /// [`Device::normalise`] by Newton's method started from `guess` (the result for a pixel nearby:
+    /// one or two steps then reach the fixed-point iteration's precision, where that iteration takes
+    /// ten to forty); the fixed-point iteration where Newton's does not converge in eight steps.
+    pub fn normalise_near(&self, pixel: DVec2, guess: DVec2) -> DVec2 {
+        let y = (pixel.y - self.cy) / self.fy;
+        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
+        let distorted = DVec2::new(x, y);
+        if self.distortion == [0.0; 5] {
+            return distorted;
+        }
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let mut n = if guess.is_finite() { guess } else { distorted };
+        for _ in 0..8 {
+            let error = self.distort(n) - distorted;
+            if error.length_squared() < 1e-24 {
+                return n;
+            }
+            // the Jacobian of `distort` at n
+            let (x, y) = (n.x, n.y);
+            let r2 = x * x + y * y;
+            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let dradial = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
+            let (a, b) = (
+                radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x,
+                2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y,
+            );
+            let (c, d) = (
+                2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y,
+                radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x,
+            );
+            let det = a * d - b * c;
+            if !det.is_finite() || det.abs() < 1e-12 {
+                break;
+            }
+            n -= DVec2::new(d * error.x - b * error.y, a * error.y - c * error.x) / det;
+        }
+        self.normalise(pixel)
+    }
+
     /// The viewing ray of a pixel in the device's frame, scaled to z = 1.
     pub fn ray(&self, pixel: DVec2) -> DVec3 {
         let n = self.normalise(pixel);

@@ -54,6 +54,19 @@ proptest! {
         prop_assert!((r - DVec3::new(x, y, 1.0)).length() < 1e-9, "{r} vs {x} {y}");
     }
 
+    /// Undistortion by Newton's method from a nearby pixel's result lands where the fixed-point
+    /// iteration does, and on the projected point.
+    #[test]
+    fn normalise_near_agrees(x in -0.5f64..0.5, y in -0.4f64..0.4, k1 in -0.3f64..0.3, k2 in -0.1f64..0.1,
+                             p1 in -0.005f64..0.005, p2 in -0.005f64..0.005, dx in -8.0f64..8.0, dy in -8.0f64..8.0) {
+        let d = Device { skew: 0.001, distortion: [k1, k2, p1, p2, 0.0], ..Device::pinhole(640, 480, 575.0, 570.0, 319.5, 239.5) };
+        let pixel = d.project(DVec3::new(x, y, 1.0));
+        let near = d.normalise(pixel + glam::DVec2::new(dx, dy));
+        let n = d.normalise_near(pixel, near);
+        prop_assert!((n - d.normalise(pixel)).length() < 1e-10, "{n} vs {}", d.normalise(pixel));
+        prop_assert!((n - glam::DVec2::new(x, y)).length() < 1e-9, "{n} vs {x} {y}");
+    }
+
     /// Triangulation round trip for points both devices see, with distortion.
     #[test]
     fn triangulate_round_trip(x in -120f64..120.0, y in -90f64..90.0, z in 350f64..900.0, k1 in -0.2f64..0.2) {
