@@ -38,7 +38,8 @@ pub struct DecodeParams {
     pub gamma: f64,
     /// Least brightest-channel value (linear, 0–1) that counts as lit.
     pub min_signal: f64,
-    /// Shortest colour run kept (px).
+    /// Shortest colour run kept (px; at least 2 is used: a single pixel between two colours is their
+    /// blurred mix, and the edge search assumes runs of two pixels or more).
     pub min_run_px: usize,
     /// Window length read (longer where the pattern repeats windows of this length).
     pub window: usize,
@@ -114,6 +115,8 @@ struct RowScratch {
     changes: Vec<u64>,
     /// Per run, the first stripe of the window starting there.
     starts: Vec<u32>,
+    /// Per run, the index of the edge with the next run (u32::MAX: none).
+    pair_edges: Vec<u32>,
     /// The row's edges: (x, depth).
     edges: Vec<(f64, f64)>,
     /// The row in linear light.
@@ -394,6 +397,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         shown[c]
     };
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
+    let min_run = params.min_run_px.max(2);
     let key_mask = if 3 * n >= 64 { u64::MAX } else { (1u64 << (3 * n)) - 1 };
     let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
     let edges = EdgePlanes::new(rig, params.z_range);
@@ -414,7 +418,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         let mut start = 0;
         let mut close = |end: usize, start: usize| {
             let color = classes[start];
-            if color != 0 && end - start >= params.min_run_px {
+            if color != 0 && end - start >= min_run {
                 runs.push(Run { start, end, color, index: None });
             }
         };
@@ -506,7 +510,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     // each row's edges triangulated, the depths between and beyond them (rows apart)
     let depth_of_row = |y: usize, out: (&mut [f32], &mut [f32], &mut [i32]), scratch: &mut RowScratch| {
         let (depth_row, confidence_row, stripe_row) = out;
-        let RowScratch { edges, lin, gradient, .. } = scratch;
+        let RowScratch { edges, lin, gradient, pair_edges, .. } = scratch;
         let runs = &rows[y];
         let row = &rgb[y * w..(y + 1) * w];
         for r in runs {
@@ -528,7 +532,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         let grad = |x: usize| gradient[x];
         // the last edge's undistorted ray: where the next one's undistortion starts
         let mut near: Option<DVec2> = None;
-        for pair in runs.windows(2) {
+        pair_edges.clear();
+        pair_edges.resize(runs.len(), u32::MAX);
+        for (k, pair) in runs.windows(2).enumerate() {
             let (Some(a), Some(b)) = (pair[0].index, pair[1].index) else { continue };
             if b != a + 1 || pair[1].start > pair[0].end + 3 {
                 continue;
@@ -548,6 +554,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
             let xe = peak as f64 + shift;
             if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b, &mut near) {
+                pair_edges[k] = edges.len() as u32;
                 edges.push((xe, z));
                 let xi = round_up_half(xe.max(0.0)).min(w - 1);
                 depth_row[xi] = z as f32;
@@ -559,25 +566,19 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         let same_surface = |a: (f64, f64), b: (f64, f64)| (a.1 - b.1).abs() <= params.max_step_mm && b.0 - a.0 <= 12.0;
         // runs and edges are both in x order, and each run's bounds grow with it: the edges at a
         // run's ends by three pointers that only move forward
-        let (mut first, mut split, mut past) = (0, 0, 0);
-        for r in runs {
+        for (k, r) in runs.iter().enumerate() {
             if r.index.is_none() {
                 continue;
             }
-            // edges at this run's left and right ends: first ≥ start − 1, split ≥ mid, past > end
+            // the edges at this run's left end (start − 1 ≤ x < mid) and right end (mid ≤ x ≤ end): with
+            // runs of two pixels or more, only the edges with the runs before and after can be there
             let mid = 0.5 * (r.start + r.end) as f64;
             let (start, end) = (r.start as f64 - 1.0, r.end as f64);
-            while first < edges.len() && edges[first].0 < start {
-                first += 1;
-            }
-            while split < edges.len() && edges[split].0 < mid {
-                split += 1;
-            }
-            while past < edges.len() && edges[past].0 <= end {
-                past += 1;
-            }
-            let left = (first < split).then_some(first);
-            let right = (split < past).then(|| past - 1);
+            let before = k.checked_sub(1).map_or(u32::MAX, |j| pair_edges[j]);
+            let candidates = [before, pair_edges[k]].map(|e| (e != u32::MAX).then_some(e as usize));
+            let at = |e: &Option<usize>, test: &dyn Fn(f64) -> bool| e.filter(|e| test(edges[*e].0));
+            let left = candidates.iter().find_map(|e| at(e, &|x| x >= start && x < mid));
+            let right = candidates.iter().rev().find_map(|e| at(e, &|x| x >= mid && x <= end));
             let slope = |k: usize, towards: isize| {
                 let j = k as isize - towards;
                 if j >= 0 && (j as usize) < edges.len() {
