@@ -15,7 +15,12 @@ fn main() {
 
 /// The reference rig and scene ([`mlfm_ranging::example`]).
 fn capture() -> (Rig, Capture) {
-    let rig = Rig::parse_json(mlfm_ranging::example::RIG_JSON).unwrap_or_else(|e| panic!("{e}"));
+    capture_through(mlfm_ranging::example::RIG_JSON)
+}
+
+/// The reference scene through the rig of `rig_json`.
+fn capture_through(rig_json: &str) -> (Rig, Capture) {
+    let rig = Rig::parse_json(rig_json).unwrap_or_else(|e| panic!("{e}"));
     let model = HandModel::new(&HandShape::default()).unwrap_or_else(|e| panic!("{e}"));
     let frames = model.kinematics.forward(&mlfm_ranging::example::hand_pose());
     let skinned = model.skin.skin(&frames);
@@ -36,5 +41,18 @@ fn decode_640x480(bencher: divan::Bencher) {
 fn decode_640x480_rayon(bencher: divan::Bencher) {
     let (rig, capture) = capture();
     let params = DecodeParams { parallel: true, ..DecodeParams::default() };
+    bencher.bench_local(|| decode(&rig, black_box(&capture.rgb), &params).map(|d| d.depth.len()));
+}
+
+/// The reference rig with a camera lens's radial–tangential distortion, as every real one has.
+#[divan::bench]
+fn decode_640x480_distorted_camera(bencher: divan::Bencher) {
+    let rig_json = mlfm_ranging::example::RIG_JSON.replace(
+        r#""cx": 319.5, "cy": 239.5}"#,
+        r#""cx": 319.5, "cy": 239.5, "distortion": [-0.2, 0.05, 0.001, -0.001, 0]}"#,
+    );
+    assert_ne!(rig_json, mlfm_ranging::example::RIG_JSON, "the camera's entry moved");
+    let (rig, capture) = capture_through(&rig_json);
+    let params = DecodeParams::default();
     bencher.bench_local(|| decode(&rig, black_box(&capture.rgb), &params).map(|d| d.depth.len()));
 }
