@@ -224,9 +224,10 @@ impl<'a> EdgePlanes<'a> {
         EdgePlanes { rig, z_range, planes, pinhole_camera }
     }
 
-    /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without distortion (the
-    /// same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with distortion, the ray
-    /// undistorted by Newton's method from `near` (the last edge's along the line, updated here).
+    /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without
+    /// distortion (the same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with
+    /// distortion, the ray undistorted by Newton's method from `near` (the last edge's along the
+    /// line, updated here).
     #[inline(always)]
     fn depth(&self, pixel: DVec2, i: usize, near: &mut Option<DVec2>) -> Option<f64> {
         let camera = &self.rig.camera;
@@ -262,8 +263,8 @@ impl<'a> EdgePlanes<'a> {
         (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z)
     }
 
-    /// The camera-frame point of an undistorted camera ray (`(x, y, 1)`) on edge `i`'s plane, within the
-    /// depth range.
+    /// The camera-frame point of an undistorted camera ray (`(x, y, 1)`) on edge `i`'s plane, within
+    /// the depth range.
     fn triangulate_ray(&self, ray: DVec3, i: usize) -> Option<DVec3> {
         match self.planes.get(i) {
             Some(plane) => self.rig.on_plane(ray, *plane, self.z_range.0, self.z_range.1),
@@ -564,8 +565,6 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // beyond the last edge of a surface, over the rest of that run (a hand's outline, a shadow's):
         // extrapolate along the slope of the last two edges of the surface (flat after a single one)
         let same_surface = |a: (f64, f64), b: (f64, f64)| (a.1 - b.1).abs() <= params.max_step_mm && b.0 - a.0 <= 12.0;
-        // runs and edges are both in x order, and each run's bounds grow with it: the edges at a
-        // run's ends by three pointers that only move forward
         for (k, r) in runs.iter().enumerate() {
             if r.index.is_none() {
                 continue;
@@ -576,9 +575,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let (start, end) = (r.start as f64 - 1.0, r.end as f64);
             let before = k.checked_sub(1).map_or(u32::MAX, |j| pair_edges[j]);
             let candidates = [before, pair_edges[k]].map(|e| (e != u32::MAX).then_some(e as usize));
-            let at = |e: &Option<usize>, test: &dyn Fn(f64) -> bool| e.filter(|e| test(edges[*e].0));
-            let left = candidates.iter().find_map(|e| at(e, &|x| x >= start && x < mid));
-            let right = candidates.iter().rev().find_map(|e| at(e, &|x| x >= mid && x <= end));
+            let left = candidates.iter().flatten().copied().find(|e| (start..mid).contains(&edges[*e].0));
+            let right = candidates.iter().rev().flatten().copied().find(|e| (mid..=end).contains(&edges[*e].0));
             let slope = |k: usize, towards: isize| {
                 let j = k as isize - towards;
                 if j >= 0 && (j as usize) < edges.len() {
