@@ -32,6 +32,11 @@ pub struct SegmentParams {
     /// and speckle leave on the outline and fills the notches of dropouts at depth edges, which would
     /// otherwise make false k-curvature peaks.
     pub majority_filter: bool,
+    /// The majority filter leaves out a measured pixel that would join two separate parts of the
+    /// mask around it (Yokoi's 8-connectivity number of its 3×3 ring ≥ 2): the seam of background
+    /// between two fingers that touch in the image stays open, where the filter would bridge it
+    /// (a seam one pixel wide always has 6 of 9 set around it).
+    pub majority_keeps_seams: bool,
     /// When to fill pixels without a measurement (depth 0) that a closing of the mask by a square of
     /// half-size `fill_unknown_mm` (mm at the desk's distance) would add: dropout blobs on the hand (a
     /// saturated or absorbing spot, a specular patch) then no longer notch its outline or sever a
@@ -64,6 +69,7 @@ impl Default for SegmentParams {
             refit_every: 30,
             min_plane_fraction: 0.2,
             majority_filter: true,
+            majority_keeps_seams: true,
             fill_unknown: FillUnknown::WhenEnclosed,
             fill_unknown_mm: 6.0,
             fill_enclosed_fraction: 0.02,
@@ -367,7 +373,7 @@ impl Segmenter {
             }
         }
         if self.params.majority_filter {
-            rect = majority_3x3(&mut self.mask, &mut self.bytes, w, h, rect);
+            rect = majority_3x3(&mut self.mask, depth, self.params.majority_keeps_seams, &mut self.bytes, w, h, rect);
         }
         let fill = self.params.fill_unknown_mm > 0.0
             && !rect.is_empty()
@@ -1166,14 +1172,43 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
 /// Only the box `rect` (the mask is empty outside it) is filtered: a pixel outside it sees at most 3
 /// set pixels, so it stays unset.
 /// Returns the box of what remains.
-fn majority_3x3(mask: &mut [u8], scratch: &mut Vec<u8>, w: usize, h: usize, rect: Rect) -> Rect {
+fn majority_3x3(
+    mask: &mut [u8],
+    depth: &[u16],
+    keep_seams: bool,
+    scratch: &mut Vec<u8>,
+    w: usize,
+    h: usize,
+    rect: Rect,
+) -> Rect {
     if w < 3 || h < 3 || rect.is_empty() {
         return rect;
     }
-    majority_3x3_box(mask, scratch, w, rect)
+    majority_3x3_box(mask, depth, keep_seams, scratch, w, rect)
 }
 
-fn majority_3x3_box(mask: &mut [u8], scratch: &mut Vec<u8>, image_width: usize, rect: Rect) -> Rect {
+/// Yokoi's 8-connectivity number of pixel `x` of row `r1` (rows `r0` above and `r2` below; zeros
+/// beyond the ends): the number of separate 8-connected parts of the mask in its 3×3 ring (0 for a
+/// pixel inside the mask or alone).
+fn connectivity_8(r0: &[u8], r1: &[u8], r2: &[u8], x: usize) -> u32 {
+    let at = |r: &[u8], dx: i64| -> u32 {
+        let i = x as i64 + dx;
+        u32::from(i >= 0 && (i as usize) < r.len() && r[i as usize] != 0)
+    };
+    // the ring from east, clockwise in image coordinates (y down), as complements
+    let ring =
+        [at(r1, 1), at(r2, 1), at(r2, 0), at(r2, -1), at(r1, -1), at(r0, -1), at(r0, 0), at(r0, 1)].map(|v| 1 - v);
+    (0..4).map(|k| 2 * k).map(|k| ring[k] - ring[k] * ring[(k + 1) % 8] * ring[(k + 2) % 8]).sum()
+}
+
+fn majority_3x3_box(
+    mask: &mut [u8],
+    depth: &[u16],
+    keep_seams: bool,
+    scratch: &mut Vec<u8>,
+    image_width: usize,
+    rect: Rect,
+) -> Rect {
     // the box as its own image: beyond it, zeros
     let (x0, y0) = (rect.x0, rect.y0);
     let (w, h) = (rect.width(), rect.y1 + 1 - rect.y0);
@@ -1199,9 +1234,18 @@ fn majority_3x3_box(mask: &mut [u8], scratch: &mut Vec<u8>, image_width: usize, 
         for (((s, a), b), c) in sums[1..=w].iter_mut().zip(r0).zip(r1).zip(r2) {
             *s = a + b + c;
         }
+        // the rows above, at and below y, in order (row r lives in slot (r + 1) % 3)
+        let slots = [r0, r1, r2];
+        let (above, here, below) = (slots[y % 3], slots[(y + 1) % 3], slots[(y + 2) % 3]);
+        let depth_row = &depth[at(0, y)..at(0, y) + w];
         let row = &mut mask[at(0, y)..at(0, y) + w];
         for (x, m) in row.iter_mut().enumerate() {
-            *m = u8::from(sums[x] + sums[x + 1] + sums[x + 2] >= 5);
+            let set = sums[x] + sums[x + 1] + sums[x + 2] >= 5;
+            // a measured pixel outside the mask that would join two separate parts of it around it
+            // stays out: the seam of background between two fingers that touch in the image
+            // (dropouts, depth 0, are still filled: the sensor's own gaps)
+            let seam = || keep_seams && here[x] == 0 && depth_row[x] != 0 && connectivity_8(above, here, below, x) >= 2;
+            *m = u8::from(set && !seam());
         }
         if row.iter().fold(0, |a, m| a | m) != 0 {
             let first = first_set(row).unwrap_or(0);
@@ -1228,6 +1272,66 @@ mod tests {
             prop_assert_eq!(last_set(&bytes), bytes.iter().rposition(|m| *m != 0));
             prop_assert_eq!(first_clear(&bytes), bytes.iter().position(|m| *m == 0));
         }
+    }
+
+    /// Yokoi's number says "two parts or more" exactly where a search over the ring finds them, for
+    /// all 256 rings.
+    #[test]
+    fn connectivity_number_counts_the_parts_of_the_ring() {
+        let ring = [(1i64, 0i64), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
+        for bits in 0u32..256 {
+            let set = |k: usize| bits >> k & 1 == 1;
+            // rows above, at and below the pixel (x = 1 of three)
+            let mut rows = [[0u8; 3]; 3];
+            for (k, (dx, dy)) in ring.iter().enumerate() {
+                rows[(1 + dy) as usize][(1 + dx) as usize] = u8::from(set(k));
+            }
+            let mut part = [usize::MAX; 8];
+            let mut parts = 0;
+            for s in (0..8).filter(|k| set(*k)) {
+                if part[s] != usize::MAX {
+                    continue;
+                }
+                part[s] = parts;
+                let mut stack = vec![s];
+                while let Some(a) = stack.pop() {
+                    for b in (0..8).filter(|k| set(*k)) {
+                        let near = (ring[a].0 - ring[b].0).abs() <= 1 && (ring[a].1 - ring[b].1).abs() <= 1;
+                        if part[b] == usize::MAX && near {
+                            part[b] = parts;
+                            stack.push(b);
+                        }
+                    }
+                }
+                parts += 1;
+            }
+            let n = connectivity_8(&rows[0], &rows[1], &rows[2], 1);
+            assert_eq!(n >= 2, parts >= 2, "ring {bits:08b}: Yokoi {n}, parts {parts}");
+        }
+    }
+
+    /// Two fingers touching in the image with a seam of measured background one pixel wide between
+    /// them: the majority filter bridges it (6 of 9 set around each of its pixels) unless it keeps
+    /// seams. (Where such a seam steps diagonally the fingers already touch as 8-connected pixels.)
+    #[test]
+    fn the_majority_filter_keeps_a_seam_between_touching_fingers() {
+        let (w, h) = (12, 8);
+        // columns 0–4 and 6–10 set, the seam at x = 5
+        let seam_x = |_y: usize| 5;
+        let mask: Vec<u8> = (0..w * h).map(|i| u8::from(i % w != seam_x(i / w) && (i % w) < 11)).collect();
+        let depth = vec![500u16; w * h];
+        let rect = Rect { x0: 0, y0: 0, x1: w - 1, y1: h - 1 };
+        let mut scratch = Vec::new();
+        for keep in [false, true] {
+            let mut m = mask.clone();
+            majority_3x3(&mut m, &depth, keep, &mut scratch, w, h, rect);
+            let open = (1..h - 1).all(|y| m[y * w + seam_x(y)] == 0);
+            assert_eq!(open, keep, "keep_seams {keep}: seam {}", if open { "open" } else { "bridged" });
+        }
+        // a dropout (depth 0) is the sensor's own gap: filled either way
+        let mut m = mask.clone();
+        majority_3x3(&mut m, &vec![0u16; w * h], true, &mut scratch, w, h, rect);
+        assert!((1..h - 1).all(|y| m[y * w + seam_x(y)] == 1));
     }
 
     /// The passing depths by testing every u16.

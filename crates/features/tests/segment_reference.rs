@@ -29,20 +29,48 @@ fn threshold(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>,
     mask
 }
 
-fn majority(mask: &[u8], w: usize, h: usize) -> Vec<u8> {
+fn majority(mask: &[u8], depth: &[u16], keep_seams: bool, w: usize, h: usize) -> Vec<u8> {
+    let at =
+        |u: i64, v: i64| u >= 0 && v >= 0 && u < w as i64 && v < h as i64 && mask[v as usize * w + u as usize] != 0;
     let mut out = vec![0u8; w * h];
     for y in 0..h as i64 {
         for x in 0..w as i64 {
             let mut n = 0;
             for dy in -1..=1 {
                 for dx in -1..=1 {
-                    let (u, v) = (x + dx, y + dy);
-                    if u >= 0 && v >= 0 && u < w as i64 && v < h as i64 {
-                        n += mask[v as usize * w + u as usize] as u32;
-                    }
+                    n += u32::from(at(x + dx, y + dy));
                 }
             }
-            out[y as usize * w + x as usize] = u8::from(n >= 5);
+            let i = y as usize * w + x as usize;
+            // a seam: a measured pixel outside the mask whose ring holds two or more 8-connected parts
+            // of it (counted by a search over the ring, not by a formula)
+            let seam = keep_seams && mask[i] == 0 && depth[i] != 0 && {
+                let ring: Vec<(i64, i64)> = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)]
+                    .into_iter()
+                    .filter(|(dx, dy)| at(x + dx, y + dy))
+                    .collect();
+                let mut part = vec![usize::MAX; ring.len()];
+                let mut parts = 0;
+                for s in 0..ring.len() {
+                    if part[s] != usize::MAX {
+                        continue;
+                    }
+                    part[s] = parts;
+                    let mut stack = vec![s];
+                    while let Some(a) = stack.pop() {
+                        for b in 0..ring.len() {
+                            let near = (ring[a].0 - ring[b].0).abs() <= 1 && (ring[a].1 - ring[b].1).abs() <= 1;
+                            if part[b] == usize::MAX && near {
+                                part[b] = parts;
+                                stack.push(b);
+                            }
+                        }
+                    }
+                    parts += 1;
+                }
+                parts >= 2
+            };
+            out[i] = u8::from(n >= 5 && !seam);
         }
     }
     out
@@ -199,7 +227,7 @@ fn reference(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>,
     let stands = threshold(depth, camera, plane, params);
     let mut mask = stands.clone();
     if params.majority_filter && w >= 3 && h >= 3 {
-        mask = majority(&mask, w, h);
+        mask = majority(&mask, depth, params.majority_keeps_seams, w, h);
     }
     mask = largest(&mask, w, h);
     if params.cut_forearm && mask.iter().any(|m| *m != 0) {
@@ -262,12 +290,19 @@ proptest! {
         noise in proptest::collection::vec(-12i8..12, 1..64),
         drop in proptest::collection::vec(proptest::bool::weighted(0.05), 1..97),
         majority_filter in any::<bool>(),
+        majority_keeps_seams in any::<bool>(),
         cut_forearm in any::<bool>(),
         frames in 1usize..4,
     ) {
         let (depth, camera) = scene(w, h, &blobs, arm, &noise, &drop);
         // (the dropout fill has no reference here: tests/properties.rs covers it)
-        let params = SegmentParams { majority_filter, cut_forearm, fill_unknown: FillUnknown::Never, ..SegmentParams::default() };
+        let params = SegmentParams {
+            majority_filter,
+            majority_keeps_seams,
+            cut_forearm,
+            fill_unknown: FillUnknown::Never,
+            ..SegmentParams::default()
+        };
         let mut segmenter = Segmenter::new(params.clone());
         // a few frames in a row: the maps and boxes kept between frames must not leak
         for _ in 0..frames {
