@@ -1078,8 +1078,6 @@ const FLOODED: u8 = 4;
 /// The 8 neighbours, clockwise in image coordinates (y down) starting east.
 pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
 
-/// 3×3 majority filter of a 0/1 mask in place (`scratch` is reused): a pixel is set when at least 5 of
-/// the 9 around it are. Column sums of three rows slide down the image; each row reads them 3 wide.
 /// Closing of `mask` by a (2r+1)² square inside the mask's bounding box grown by r, keeping only the
 /// added pixels where `depth` is 0. Outside the image counts as mask for the erosion, so that a hand
 /// or arm touching the border is not eaten there. Sliding-window counts: O(1) per pixel and pass.
@@ -1169,24 +1167,6 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
     }
 }
 
-/// Only the box `rect` (the mask is empty outside it) is filtered: a pixel outside it sees at most 3
-/// set pixels, so it stays unset.
-/// Returns the box of what remains.
-fn majority_3x3(
-    mask: &mut [u8],
-    depth: &[u16],
-    keep_seams: bool,
-    scratch: &mut Vec<u8>,
-    w: usize,
-    h: usize,
-    rect: Rect,
-) -> Rect {
-    if w < 3 || h < 3 || rect.is_empty() {
-        return rect;
-    }
-    majority_3x3_box(mask, depth, keep_seams, scratch, w, rect)
-}
-
 /// Yokoi's 8-connectivity number of pixel `x` of row `r1` (rows `r0` above and `r2` below; zeros
 /// beyond the ends): the number of separate 8-connected parts of the mask in its 3×3 ring (0 for a
 /// pixel inside the mask or alone).
@@ -1201,14 +1181,23 @@ fn connectivity_8(r0: &[u8], r1: &[u8], r2: &[u8], x: usize) -> u32 {
     (0..4).map(|k| 2 * k).map(|k| ring[k] - ring[k] * ring[(k + 1) % 8] * ring[(k + 2) % 8]).sum()
 }
 
-fn majority_3x3_box(
+/// 3×3 majority filter of a 0/1 mask in place (`scratch` is reused): a pixel is set when at least 5 of
+/// the 9 around it are. Column sums of three rows slide down the image; each row reads them 3 wide.
+/// Only the box `rect` (the mask is empty outside it) is filtered: a pixel outside it sees at most 3
+/// set pixels, so it stays unset.
+/// Returns the box of what remains.
+fn majority_3x3(
     mask: &mut [u8],
     depth: &[u16],
     keep_seams: bool,
     scratch: &mut Vec<u8>,
     image_width: usize,
+    image_height: usize,
     rect: Rect,
 ) -> Rect {
+    if image_width < 3 || image_height < 3 || rect.is_empty() {
+        return rect;
+    }
     // the box as its own image: beyond it, zeros
     let (x0, y0) = (rect.x0, rect.y0);
     let (w, h) = (rect.width(), rect.y1 + 1 - rect.y0);
