@@ -95,6 +95,8 @@ pub struct Features {
     pub plane: Option<SurfacePlane>,
     /// Where a forearm entering from the image border was cut off, if one was.
     pub wrist: Option<WristCut>,
+    /// Where other arms entering the image were cut off (see [`crate::SegmentParams::arm_min_width_mm`]).
+    pub arm_cuts: Vec<WristCut>,
     /// The ordered hand contour.
     pub contour: Vec<(u32, u32)>,
     /// The k used.
@@ -145,6 +147,8 @@ impl FeatureExtractor {
         out.plane = seg.plane;
         out.filled_dropouts = seg.filled;
         out.wrist = seg.wrist;
+        out.arm_cuts.clear();
+        out.arm_cuts.extend_from_slice(seg.arm_cuts);
         // the hand's pixels with a depth, row-major: the component's pixel list, filtered
         self.hand_pixels.clear();
         self.hand_pixels.extend(seg.pixels.iter().filter(|&&i| depth[i as usize] != 0));
@@ -177,7 +181,8 @@ impl FeatureExtractor {
         out.clefts.clear();
         let wrist_margin = self.params.wrist_margin_of_k * k;
         for e in &self.extrema {
-            // the corners where the wrist's cut meets the outline
+            // the corners where the wrist's cut meets the outline (another arm's removal follows
+            // that arm's surface up to the hand and leaves no corner of its own)
             if out.wrist.is_some_and(|cut| cut.distance(e.pixel) < wrist_margin) {
                 continue;
             }

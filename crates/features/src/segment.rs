@@ -53,6 +53,15 @@ pub struct SegmentParams {
     pub cut_forearm: bool,
     /// The wrist line lies this many palm radii from the palm's centre toward the border.
     pub wrist_of_palm_radius: f64,
+    /// Where the mask crosses the image border in two or more places at least this wide (mm), more
+    /// than one arm enters the image (the other forearm lying across it, say): the palm lies more
+    /// than two of its radii from each, the arm nearest the palm is cut at the wrist as a lone one
+    /// is, and every other one at the same distance from the palm toward its own crossing, by a fill
+    /// from its border pixels through the pixels beyond that line whose depth runs on without a step
+    /// (a finger over the arm stays).
+    pub arm_min_width_mm: f64,
+    /// The largest depth step between neighbouring pixels of one arm in that fill (mm).
+    pub arm_step_mm: u16,
     /// Seed of the sampling.
     pub seed: u64,
 }
@@ -75,6 +84,8 @@ impl Default for SegmentParams {
             fill_enclosed_fraction: 0.02,
             cut_forearm: true,
             wrist_of_palm_radius: 1.1,
+            arm_min_width_mm: 40.0,
+            arm_step_mm: 10,
             seed: 0x6d6c_666d,
         }
     }
@@ -192,6 +203,27 @@ pub struct Segmenter {
     stack: Vec<u32>,
     /// the last frame's wrist cut, where it removed pixels
     wrist: Option<WristCut>,
+    /// the last frame's cuts of other arms, where they removed pixels
+    arm_cuts: Vec<WristCut>,
+    /// where the mask crosses the image border
+    crossings: Vec<Crossing>,
+    /// the means (box coordinates) of the crossings the palm must stay away from
+    targets: Vec<(f64, f64)>,
+    /// the other arms' removal
+    arms: ArmScratch,
+}
+
+/// Buffers of [`remove_arm`].
+#[derive(Debug, Clone, Default)]
+struct ArmScratch {
+    /// the fill: pixel and the depth it carries
+    stack: Vec<(u32, u16)>,
+    /// the pixels it reached
+    reached: Vec<u32>,
+    /// their offsets across the arm
+    offsets: Vec<f64>,
+    /// the pixels of other arms removed this frame: background to the palm's distance transform
+    gone: Vec<u32>,
 }
 
 /// The result of one frame.
@@ -209,6 +241,8 @@ pub struct Segmentation<'a> {
     pub filled: bool,
     /// Where the forearm was cut off ([`SegmentParams::cut_forearm`]), if it was.
     pub wrist: Option<WristCut>,
+    /// Where other arms entering the image were cut off ([`SegmentParams::arm_min_width_mm`]).
+    pub arm_cuts: &'a [WristCut],
 }
 
 impl Segmenter {
@@ -237,6 +271,10 @@ impl Segmenter {
             flood: Vec::new(),
             stack: Vec::new(),
             wrist: None,
+            arm_cuts: Vec::new(),
+            crossings: Vec::new(),
+            targets: Vec::new(),
+            arms: ArmScratch::default(),
         }
     }
 
@@ -435,9 +473,24 @@ impl Segmenter {
         // from here on, only the component's box holds mask pixels
         let (mut area, mut first, rect) = self.keep_largest_component(w, rect);
         self.wrist = None;
-        if self.params.cut_forearm && area > 0 && self.cut_forearm(depth, w, h, rect) {
-            // the cut may leave crumbs of the arm: take the hand's component again
-            (area, first, _) = self.keep_largest_component(w, rect);
+        self.arm_cuts.clear();
+        self.arms.gone.clear();
+        let focal = 0.5 * (camera.fx + camera.fy);
+        if self.params.cut_forearm && area > 0 {
+            let mut cut = self.cut_forearm(depth, w, h, focal, rect, true);
+            let mut rect = rect;
+            if cut == Cut::ArmsRemoved {
+                // the other arms are gone: the hand's component, its own arm cut at its palm
+                (_, _, rect) = self.keep_largest_component(w, rect);
+                cut = self.cut_forearm(depth, w, h, focal, rect, false);
+                if cut == Cut::NotRun {
+                    cut = Cut::Ran;
+                }
+            }
+            if cut != Cut::NotRun {
+                // the cut may leave crumbs of the arm: take the hand's component again
+                (area, first, _) = self.keep_largest_component(w, rect);
+            }
         }
         Ok(Segmentation {
             mask: &self.mask,
@@ -446,6 +499,7 @@ impl Segmenter {
             plane: self.plane,
             filled: fill,
             wrist: self.wrist,
+            arm_cuts: &self.arm_cuts,
         })
     }
 
@@ -545,9 +599,9 @@ impl Segmenter {
     /// the arm's axis runs from there to the mean of the mask's border pixels; pixels beyond the line
     /// across that axis at `wrist_of_palm_radius` palm radii are removed. Returns whether it ran (and so
     /// used `labels` as scratch: the component must be taken again).
-    fn cut_forearm(&mut self, depth: &[u16], w: usize, h: usize, rect: Rect) -> bool {
+    fn cut_forearm(&mut self, depth: &[u16], w: usize, h: usize, focal: f64, rect: Rect, others: bool) -> Cut {
         if rect.is_empty() {
-            return false;
+            return Cut::NotRun;
         }
         // the mask's pixels on the image border (only where the mask's box touches it)
         let (mut bx, mut by, mut nb) = (0.0, 0.0, 0usize);
@@ -575,7 +629,22 @@ impl Segmenter {
             }
         }
         if nb == 0 {
-            return false;
+            return Cut::NotRun;
+        }
+        // the arms that cross the border: with two or more, the palm keeps away from each, and the
+        // one nearest it is the hand's own (box coordinates in `targets`)
+        border_crossings(&self.mask, depth, w, h, &mut self.crossings);
+        let min_width = self.params.arm_min_width_mm;
+        self.crossings.retain(|c| c.width_mm(focal) >= min_width);
+        self.targets.clear();
+        if self.crossings.len() >= 2 {
+            self.targets.extend(self.crossings.iter().map(|c| {
+                let (x, y) = c.mean();
+                (x - rect.x0 as f64, y - rect.y0 as f64)
+            }));
+        } else {
+            self.crossings.clear();
+            self.targets.push((bx / nb as f64 - rect.x0 as f64, by / nb as f64 - rect.y0 as f64));
         }
         // chamfer (3-4) distance transform of the mask inside its box, two passes, in `labels` as
         // u32, with a frame of background around the box: the box's edges act as the image's
@@ -609,6 +678,13 @@ impl Segmenter {
             // the forward pass sees no right neighbour: the image's edge there is background
             out[rw - 1] = out[rw - 1].min(3);
         }
+        // the other arms removed before: background, not pixels that stand above the desk
+        for &i in &self.arms.gone {
+            let (x, y) = (i as usize % w, i as usize / w);
+            if (rect.x0..=rect.x1).contains(&x) && (rect.y0..=rect.y1).contains(&y) {
+                self.labels[(y - rect.y0 + 1) * pw + x - rect.x0 + 1] = 0;
+            }
+        }
         let d = &mut self.labels;
         let image_width = w;
         for y in 1..=rh {
@@ -640,8 +716,7 @@ impl Segmenter {
         let mut best = (0u32, 0usize);
         // distance × depth, exact in integers
         let mut best_mm = 0u64;
-        // the border's mean in box coordinates
-        let (ex, ey) = (bx / nb as f64 - rect.x0 as f64, by / nb as f64 - rect.y0 as f64);
+        let targets = &self.targets;
         for y in (1..=rh).rev() {
             let depth_row = &depth[(rect.y0 + y - 1) * image_width + rect.x0..][..rw];
             let (head, tail) = d.split_at_mut((y + 1) * pw);
@@ -676,7 +751,9 @@ impl Segmenter {
                 }
                 let mm = u64::from(v) * u64::from(measured.max(1));
                 let (bx, by) = (x - 1, y - 1);
-                if mm > best_mm && far_from(bx as f64 - ex, by as f64 - ey, 2.0 * v as f64 / 3.0) {
+                if mm > best_mm
+                    && targets.iter().all(|(ex, ey)| far_from(bx as f64 - ex, by as f64 - ey, 2.0 * v as f64 / 3.0))
+                {
                     best_mm = mm;
                     best = (v, by * rw + bx);
                 }
@@ -685,13 +762,54 @@ impl Segmenter {
         let w = rw;
         let radius = best.0 as f64 / 3.0;
         let (cx, cy) = ((best.1 % w + rect.x0) as f64, (best.1 / w + rect.y0) as f64);
-        let (ax, ay) = (bx / nb as f64 - cx, by / nb as f64 - cy);
+        // toward the border's mean, or the nearest arm's crossing
+        let own = self
+            .crossings
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let (x, y) = c.mean();
+                (i, (x - cx).hypot(y - cy))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i);
+        let (tx, ty) = match own {
+            Some(i) => self.crossings[i].mean(),
+            None => (bx / nb as f64, by / nb as f64),
+        };
+        let (ax, ay) = (tx - cx, ty - cy);
         let len = ax.hypot(ay);
         if len < 1e-9 || radius < 1.0 {
-            return true; // `labels` was used for the distance transform
+            return Cut::Ran; // `labels` was used for the distance transform
         }
         let (ax, ay) = (ax / len, ay / len);
         let limit = self.params.wrist_of_palm_radius * radius;
+        if others {
+            // the other arms first, each cut at the same distance toward its own crossing where its
+            // depth runs on from the border without a step; then the palm again without them
+            let mut any = false;
+            for i in 0..self.crossings.len() {
+                if Some(i) == own {
+                    continue;
+                }
+                let c = self.crossings[i];
+                let (x, y) = c.mean();
+                let (ox, oy) = (x - cx, y - cy);
+                let len = ox.hypot(oy);
+                if len < 1e-9 {
+                    continue;
+                }
+                let cut = WristCut { center: (cx, cy), axis: (ox / len, oy / len), limit };
+                let step = self.params.arm_step_mm;
+                if remove_arm(&mut self.mask, depth, image_width, h, &c, &cut, step, rect, &mut self.arms) {
+                    self.arm_cuts.push(cut);
+                    any = true;
+                }
+            }
+            if any {
+                return Cut::ArmsRemoved;
+            }
+        }
         let mut removed = false;
         for y in rect.y0..=rect.y1 {
             let row = &mut self.mask[y * image_width + rect.x0..=y * image_width + rect.x1];
@@ -735,7 +853,7 @@ impl Segmenter {
         if removed {
             self.wrist = Some(WristCut { center: (cx, cy), axis: (ax, ay), limit });
         }
-        true
+        Cut::Ran
     }
 
     /// Keeps the largest 8-connected component of the mask (the first in row-major order among equals);
@@ -836,6 +954,294 @@ impl Segmenter {
 
 /// `hypot(dx, dy) > r`, decided from the squares where they are clear by far more than their
 /// rounding, so that `hypot` (slow) is called only at a near tie and the answer is always its own.
+/// What [`Segmenter::cut_forearm`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Cut {
+    /// Nothing (no arm enters the image): `labels` still holds the component.
+    NotRun,
+    /// It ran (`labels` was its scratch).
+    Ran,
+    /// It removed other arms entering the image and left the hand's own to cut.
+    ArmsRemoved,
+}
+
+/// A run of mask pixels along the image's border (perimeter positions, see [`perimeter_pixel`]).
+#[derive(Debug, Clone, Copy)]
+struct Crossing {
+    /// First and last position, inclusive (`first > last` when the run wraps past position 0).
+    first: usize,
+    last: usize,
+    pixels: usize,
+    sum: (f64, f64),
+    /// measured depths: their sum and count
+    depth_sum: f64,
+    measured: usize,
+}
+
+impl Crossing {
+    fn mean(&self) -> (f64, f64) {
+        (self.sum.0 / self.pixels as f64, self.sum.1 / self.pixels as f64)
+    }
+
+    /// The width across the arm (mm at its mean measured depth; 0 with none measured).
+    fn width_mm(&self, focal: f64) -> f64 {
+        if self.measured == 0 || focal <= 0.0 {
+            return 0.0;
+        }
+        self.pixels as f64 * (self.depth_sum / self.measured as f64) / focal
+    }
+}
+
+/// Position `p` of the image border, clockwise from the top-left corner: the top row left to right,
+/// the right column down, the bottom row right to left, the left column up (`2w + 2h − 4` positions;
+/// `w, h ≥ 2`).
+fn perimeter_pixel(p: usize, w: usize, h: usize) -> (usize, usize) {
+    if p < w {
+        (p, 0)
+    } else if p < w + h - 1 {
+        (w - 1, p - w + 1)
+    } else if p < 2 * w + h - 2 {
+        (2 * w + h - 3 - p, h - 1)
+    } else {
+        (0, 2 * w + 2 * h - 4 - p)
+    }
+}
+
+/// The runs of mask pixels along the image's border, in perimeter order (a run through the top-left
+/// corner is one).
+fn border_crossings(mask: &[u8], depth: &[u16], w: usize, h: usize, out: &mut Vec<Crossing>) {
+    out.clear();
+    if w < 2 || h < 2 {
+        return;
+    }
+    let n = 2 * w + 2 * h - 4;
+    let mut open: Option<Crossing> = None;
+    for p in 0..n {
+        let (x, y) = perimeter_pixel(p, w, h);
+        let i = y * w + x;
+        if mask[i] == 0 {
+            if let Some(c) = open.take() {
+                out.push(c);
+            }
+            continue;
+        }
+        let c =
+            open.get_or_insert(Crossing { first: p, last: p, pixels: 0, sum: (0.0, 0.0), depth_sum: 0.0, measured: 0 });
+        c.last = p;
+        c.pixels += 1;
+        c.sum.0 += x as f64;
+        c.sum.1 += y as f64;
+        if depth[i] != 0 {
+            c.depth_sum += f64::from(depth[i]);
+            c.measured += 1;
+        }
+    }
+    if let Some(c) = open.take() {
+        // through the corner: the run that ends the perimeter goes on into the one that starts it
+        match out.first_mut() {
+            Some(f) if f.first == 0 && c.last == n - 1 && c.first != 0 => {
+                f.first = c.first;
+                f.pixels += c.pixels;
+                f.sum.0 += c.sum.0;
+                f.sum.1 += c.sum.1;
+                f.depth_sum += c.depth_sum;
+                f.measured += c.measured;
+            }
+            _ => out.push(c),
+        }
+    }
+}
+
+/// Removes from `mask` the pixels beyond `cut` that a fill from `crossing`'s border pixels reaches
+/// through pixels beyond it, stepping between 8-neighbours whose depths differ by at most `step_mm`
+/// (a pixel without a depth passes on the depth it was reached with). Returns whether any went.
+#[allow(clippy::too_many_arguments)]
+fn remove_arm(
+    mask: &mut [u8],
+    depth: &[u16],
+    w: usize,
+    h: usize,
+    crossing: &Crossing,
+    cut: &WristCut,
+    step_mm: u16,
+    rect: Rect,
+    scratch: &mut ArmScratch,
+) -> bool {
+    let ArmScratch { stack, reached: removed, offsets, gone } = scratch;
+    const REACHED: u8 = 2;
+    let beyond = |x: usize, y: usize| cut.distance((x as u32, y as u32)) < 0.0;
+    let n = 2 * w + 2 * h - 4;
+    stack.clear();
+    let mut p = crossing.first;
+    loop {
+        let (x, y) = perimeter_pixel(p, w, h);
+        let i = y * w + x;
+        if mask[i] == 1 && beyond(x, y) {
+            mask[i] = REACHED;
+            stack.push((i as u32, depth[i]));
+        }
+        if p == crossing.last {
+            break;
+        }
+        p = (p + 1) % n;
+    }
+    removed.clear();
+    while let Some((i, carried)) = stack.pop() {
+        removed.push(i);
+        let (x, y) = (i as usize % w, i as usize / w);
+        for (dx, dy) in NEIGHBOURS_8 {
+            let (qx, qy) = (x as i64 + dx, y as i64 + dy);
+            if qx < 0 || qy < 0 || qx >= w as i64 || qy >= h as i64 {
+                continue;
+            }
+            let (qx, qy) = (qx as usize, qy as usize);
+            let q = qy * w + qx;
+            if mask[q] != 1 || !beyond(qx, qy) {
+                continue;
+            }
+            let d = depth[q];
+            if d == 0 {
+                mask[q] = REACHED;
+                stack.push((q as u32, carried));
+            } else if carried == 0 || d.abs_diff(carried) <= step_mm {
+                mask[q] = REACHED;
+                stack.push((q as u32, d));
+            }
+        }
+    }
+    if removed.is_empty() {
+        return false;
+    }
+    // what the fill reached off the arm's band stays (a finger resting on the arm joins it without
+    // a step): the band runs from the crossing along the reached pixels' principal axis, across
+    // their offsets from it but the outer hundredth on each side, and 8 pixels more
+    let m = removed.len() as f64;
+    let (mut sx, mut sy) = (0.0, 0.0);
+    for &i in removed.iter() {
+        sx += (i as usize % w) as f64;
+        sy += (i as usize / w) as f64;
+    }
+    let (mx, my) = (sx / m.max(1.0), sy / m.max(1.0));
+    let (mut cxx, mut cxy, mut cyy) = (0.0, 0.0, 0.0);
+    for &i in removed.iter() {
+        let (dx, dy) = ((i as usize % w) as f64 - mx, (i as usize / w) as f64 - my);
+        cxx += dx * dx;
+        cxy += dx * dy;
+        cyy += dy * dy;
+    }
+    // the principal axis of the 2×2 covariance
+    let angle = 0.5 * (2.0 * cxy).atan2(cxx - cyy);
+    let (ux, uy) = (angle.cos(), angle.sin());
+    let (ox, oy) = crossing.mean();
+    let offset = |x: usize, y: usize| (x as f64 - ox) * uy - (y as f64 - oy) * ux;
+    offsets.clear();
+    offsets.extend(removed.iter().map(|&i| offset(i as usize % w, i as usize / w)));
+    let k = offsets.len() / 100;
+    let lo = *offsets.select_nth_unstable_by(k, f64::total_cmp).1 - 8.0;
+    let top = offsets.len() - 1 - k;
+    let hi = *offsets.select_nth_unstable_by(top, f64::total_cmp).1 + 8.0;
+    let in_band = |x: usize, y: usize| (lo..=hi).contains(&offset(x, y));
+    removed.retain(|&i| {
+        let keep = in_band(i as usize % w, i as usize / w);
+        if !keep {
+            mask[i as usize] = 1;
+        }
+        keep
+    });
+    // on this side of the cut, the band goes on where the depth fits the arm's surface as measured
+    // beyond it — per pixel of offset across the band a depth, plus one slope along it (least
+    // squares) —, within `step_mm`: the stretch of a crossing arm under the wrist, while the hand
+    // over it, nearer the camera, stays
+    let along = |x: usize, y: usize| (x as f64 - ox) * ux + (y as f64 - oy) * uy;
+    let bins = (hi - lo).ceil().max(0.0) as usize + 1;
+    let bin = |x: usize, y: usize| ((offset(x, y) - lo).max(0.0) as usize).min(bins - 1);
+    // per bin: count, Σz, Σa, Σza, Σa²
+    let mut sums = vec![[0.0f64; 5]; bins];
+    for &i in removed.iter() {
+        let (x, y) = (i as usize % w, i as usize / w);
+        let z = f64::from(depth[i as usize]);
+        if z == 0.0 {
+            continue;
+        }
+        let a = along(x, y);
+        let s = &mut sums[bin(x, y)];
+        s[0] += 1.0;
+        s[1] += z;
+        s[2] += a;
+        s[3] += z * a;
+        s[4] += a * a;
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    for s in &sums {
+        if s[0] > 0.0 {
+            num += s[3] - s[1] * s[2] / s[0];
+            den += s[4] - s[2] * s[2] / s[0];
+        }
+    }
+    let slope = if den > 1e-9 { num / den } else { 0.0 };
+    let fits = |x: usize, y: usize, z: u16| {
+        let s = &sums[bin(x, y)];
+        if s[0] < 1.0 || !in_band(x, y) {
+            return false;
+        }
+        z == 0 || (f64::from(z) - (s[1] - slope * s[2]) / s[0] - slope * along(x, y)).abs() <= f64::from(step_mm)
+    };
+    stack.clear();
+    stack.extend(removed.iter().map(|&i| (i, 0)));
+    while let Some((i, _)) = stack.pop() {
+        let (x, y) = (i as usize % w, i as usize / w);
+        for (dx, dy) in NEIGHBOURS_8 {
+            let (qx, qy) = (x as i64 + dx, y as i64 + dy);
+            if qx < 0 || qy < 0 || qx >= w as i64 || qy >= h as i64 {
+                continue;
+            }
+            let (qx, qy) = (qx as usize, qy as usize);
+            let q = qy * w + qx;
+            if mask[q] == 1 && fits(qx, qy, depth[q]) {
+                mask[q] = REACHED;
+                stack.push((q as u32, 0));
+                removed.push(q as u32);
+            }
+        }
+    }
+    let any = !removed.is_empty();
+    for &i in removed.iter() {
+        mask[i as usize] = 0;
+    }
+    gone.extend_from_slice(removed);
+    // the arm's own outline, where the depth steps at its grazing sides, would stay as a line along
+    // it: two peels of the band (a pixel with three or more of its neighbours in the image empty;
+    // the image's edge does not peel: another arm's crossing stays for its own cut)
+    let (x0, y0, x1, y1) = (rect.x0, rect.y0, rect.x1, rect.y1);
+    for _ in 0..2 {
+        removed.clear();
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let i = y * w + x;
+                if mask[i] == 0 || !in_band(x, y) {
+                    continue;
+                }
+                let mut empty = 0;
+                for (dx, dy) in NEIGHBOURS_8 {
+                    let (qx, qy) = (x as i64 + dx, y as i64 + dy);
+                    if qx >= 0 && qy >= 0 && qx < w as i64 && qy < h as i64 && mask[qy as usize * w + qx as usize] == 0
+                    {
+                        empty += 1;
+                    }
+                }
+                if empty >= 3 {
+                    removed.push(i as u32);
+                }
+            }
+        }
+        for &i in removed.iter() {
+            mask[i as usize] = 0;
+        }
+        gone.extend_from_slice(removed);
+    }
+    any
+}
+
 fn far_from(dx: f64, dy: f64, r: f64) -> bool {
     let (d2, r2) = (dx * dx + dy * dy, r * r);
     if d2 > r2 * (1.0 + 1e-9) {

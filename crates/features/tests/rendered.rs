@@ -189,3 +189,93 @@ fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
         cut.fingertips.iter().map(|t| t.pixel).chain(cut.clefts.iter().copied()).all(|p| wrist.distance(p) >= margin)
     );
 }
+
+#[test]
+fn another_forearm_across_the_image_is_cut_away_on_both_sides() {
+    use mlfm_models::{EllipsoidSpec, PosedEllipsoid, PosedEllipsoids};
+    let hand = HandModel::new(&HandShape::default()).unwrap_or_else(|e| panic!("{e}"));
+    let camera = PinholeCamera::vga();
+    let mut pose = HandPose::default();
+    pose.set_translation(DVec3::new(0.0, 60.0, 500.0));
+    pose.set_rotation_vector(DVec3::new(0.0, 0.0, -std::f64::consts::FRAC_PI_2));
+    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
+        pose.0[f.first_dof() + 1] = 0.12;
+    }
+    let frames = hand.kinematics.forward(&pose);
+    let skin = hand.skin.skin(&frames);
+    let ellipsoid = |camera_from_unit: glam::DAffine3, radii: DVec3| PosedEllipsoid {
+        spec: EllipsoidSpec { segment: mlfm_kinematics::Segment::Palm, center: DVec3::ZERO, radii },
+        camera_from_unit,
+        unit_from_camera: camera_from_unit.inverse(),
+    };
+    // the hand's own forearm, running off the image's bottom
+    let wrist = frames.camera_from_wrist;
+    let radii = DVec3::new(200.0, 30.0, 24.0);
+    let own = ellipsoid(
+        glam::DAffine3 {
+            matrix3: wrist.matrix3 * glam::DMat3::from_diagonal(radii),
+            translation: wrist.transform_point3(DVec3::new(-190.0, 0.0, 0.0)),
+        },
+        radii,
+    );
+    // the other forearm, lying on the desk under the wrist from the image's left edge to its right
+    let normal = DVec3::new(0.0, -0.34, 0.94).normalize();
+    let desk = Plane { normal, offset: 560.0 };
+    let height = desk.offset - normal.dot(wrist.translation);
+    let radii = DVec3::new(420.0, 34.0, 28.0);
+    let across = DVec3::X;
+    let axes = glam::DMat3::from_cols(across, normal.cross(across), normal);
+    let other = ellipsoid(
+        glam::DAffine3 {
+            matrix3: axes * glam::DMat3::from_diagonal(radii),
+            translation: wrist.translation + normal * (height - radii.z),
+        },
+        radii,
+    );
+    let scene = |arms: Vec<PosedEllipsoid>| {
+        Scene::default()
+            .with_skin(&hand.skin, &skin)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .with_plane(desk)
+            .with_ellipsoids(PosedEllipsoids { items: arms })
+    };
+    let to_depth = |img: mlfm_models::DepthImage| img.depth.iter().map(|z| z.round() as u16).collect::<Vec<u16>>();
+    let one_arm = to_depth(render(&scene(vec![own]), &camera, true));
+    let two_arms = to_depth(render(&scene(vec![own, other]), &camera, true));
+    let alone =
+        FeatureExtractor::new(FeatureParams::default()).extract(&one_arm, &camera).unwrap_or_else(|e| panic!("{e}"));
+    let cut =
+        FeatureExtractor::new(FeatureParams::default()).extract(&two_arms, &camera).unwrap_or_else(|e| panic!("{e}"));
+    // the lone-arm rule on the same frame: one cut toward the mean of all border pixels
+    let mut lone_params = FeatureParams::default();
+    lone_params.segment.arm_min_width_mm = f64::INFINITY;
+    let lone = FeatureExtractor::new(lone_params).extract(&two_arms, &camera).unwrap_or_else(|e| panic!("{e}"));
+    println!(
+        "hand with its arm cut {} px; with the other arm across, cut per arm {} px, by the lone-arm rule {} px",
+        alone.mask_area, cut.mask_area, lone.mask_area
+    );
+    assert!(alone.arm_cuts.is_empty());
+    assert_eq!(cut.arm_cuts.len(), 2, "both sides of the other arm are cut");
+    assert!(lone.mask_area as f64 > 1.3 * alone.mask_area as f64, "the lone-arm rule keeps much of the other arm");
+    assert!(
+        (cut.mask_area as f64) > 0.85 * alone.mask_area as f64 && (cut.mask_area as f64) < 1.1 * alone.mask_area as f64,
+        "the hand is kept and the other arm is gone"
+    );
+    assert!(
+        cut.contour
+            .iter()
+            .all(|(x, y)| *x > 0 && *y > 0 && (*x as usize) < camera.width - 1 && (*y as usize) < camera.height - 1),
+        "no pixel left on the image border"
+    );
+    assert_eq!(cut.fingertips.len(), alone.fingertips.len());
+    // the palm is found where it is without the other arm, and the wrist cut with it
+    let (a, c) =
+        (alone.wrist.unwrap_or_else(|| panic!("no wrist cut")), cut.wrist.unwrap_or_else(|| panic!("no wrist cut")));
+    let moved = (a.center.0 - c.center.0).hypot(a.center.1 - c.center.1);
+    assert!(moved < 0.25 * a.limit, "palm centre moved {moved:.1} px");
+    // the same fingertips, no new one where the other arm was cut away
+    for (a, c) in alone.fingertips.iter().zip(&cut.fingertips) {
+        let (d, e) = (a.pixel.0 as f64 - c.pixel.0 as f64, a.pixel.1 as f64 - c.pixel.1 as f64);
+        assert!(d.hypot(e) <= 3.0, "fingertip at {:?} alone, {:?} with the other arm", a.pixel, c.pixel);
+    }
+}

@@ -295,12 +295,14 @@ proptest! {
         frames in 1usize..4,
     ) {
         let (depth, camera) = scene(w, h, &blobs, arm, &noise, &drop);
-        // (the dropout fill has no reference here: tests/properties.rs covers it)
+        // (the dropout fill has no reference here: tests/properties.rs covers it; nor the cut of
+        // several arms: `cutting_several_arms_only_removes_pixels` below)
         let params = SegmentParams {
             majority_filter,
             majority_keeps_seams,
             cut_forearm,
             fill_unknown: FillUnknown::Never,
+            arm_min_width_mm: f64::INFINITY,
             ..SegmentParams::default()
         };
         let mut segmenter = Segmenter::new(params.clone());
@@ -314,6 +316,52 @@ proptest! {
             pixels.sort_unstable();
             let listed: Vec<u32> = (0..want.len() as u32).filter(|i| want[*i as usize] != 0).collect();
             prop_assert_eq!(pixels, listed);
+        }
+    }
+
+    #[test]
+    fn cutting_several_arms_only_removes_pixels(
+        w in 8usize..90,
+        h in 8usize..70,
+        blobs in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, 0.02f64..0.3, 2.0f64..80.0), 0..5),
+        arm in proptest::option::of((0usize..4, 0.1f64..0.9)),
+        across in proptest::option::of((0.1f64..0.9, 0.03f64..0.2, 2.0f64..60.0)),
+        noise in proptest::collection::vec(-12i8..12, 1..64),
+        drop in proptest::collection::vec(proptest::bool::weighted(0.05), 1..97),
+        arm_min_width_mm in 0.0f64..80.0,
+    ) {
+        let (mut depth, camera) = scene(w, h, &blobs, arm, &noise, &drop);
+        // another arm lying across the whole image (a band of rows), lower than the hand
+        if let Some((at, half, height)) = across {
+            for y in 0..h {
+                if ((y as f64 / h as f64) - at).abs() < half {
+                    for x in 0..w {
+                        let z = (500.0 - 60.0 * y as f64 / h as f64 - height).round() as u16;
+                        let d = &mut depth[y * w + x];
+                        if *d == 0 || z < *d {
+                            *d = z;
+                        }
+                    }
+                }
+            }
+        }
+        let params = SegmentParams { fill_unknown: FillUnknown::Never, arm_min_width_mm, ..SegmentParams::default() };
+        let uncut_params = SegmentParams { cut_forearm: false, ..params.clone() };
+        let mut segmenter = Segmenter::new(params);
+        let seg = segmenter.segment(&depth, &camera).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        let mut uncut = Segmenter::new(uncut_params);
+        let whole = uncut.segment(&depth, &camera).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        // a subset of the uncut component, one 8-connected component itself, listed exactly
+        prop_assert!(seg.mask.iter().zip(whole.mask).all(|(m, u)| *m <= *u && *m <= 1));
+        prop_assert!(largest(seg.mask, w, h) == seg.mask, "not one component");
+        prop_assert_eq!(seg.area, seg.mask.iter().filter(|m| **m != 0).count());
+        let mut pixels = seg.pixels.to_vec();
+        pixels.sort_unstable();
+        let listed: Vec<u32> = (0..seg.mask.len() as u32).filter(|i| seg.mask[*i as usize] != 0).collect();
+        prop_assert_eq!(pixels, listed);
+        for cut in seg.arm_cuts.iter().chain(&seg.wrist) {
+            prop_assert!(cut.limit.is_finite() && cut.center.0.is_finite() && cut.center.1.is_finite());
+            prop_assert!((cut.axis.0.hypot(cut.axis.1) - 1.0).abs() < 1e-9);
         }
     }
 }

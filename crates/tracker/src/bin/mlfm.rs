@@ -359,11 +359,13 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
             .iter()
             .map(|t| serde_json::json!({"pixel": [t.pixel.0, t.pixel.1], "position_mm": t.position.map(|p| p.to_array()), "angle_deg": t.angle.to_degrees(), "label": t.label.map(|f| f.name()), "backed": t.backed}))
             .collect();
+        let cut_json = |c: &mlfm_features::WristCut| serde_json::json!({"center_px": [c.center.0, c.center.1], "axis": [c.axis.0, c.axis.1], "limit_px": c.limit});
         let value = serde_json::json!({
             "mask_area": f.mask_area,
             "filled_dropouts": f.filled_dropouts,
             "plane": f.plane.map(|p| serde_json::json!({"normal": p.normal.to_array(), "offset_mm": p.offset, "inlier_fraction": p.inlier_fraction})),
-            "wrist_cut": f.wrist.map(|c| serde_json::json!({"center_px": [c.center.0, c.center.1], "axis": [c.axis.0, c.axis.1], "limit_px": c.limit})),
+            "wrist_cut": f.wrist.as_ref().map(cut_json),
+            "arm_cuts": f.arm_cuts.iter().map(cut_json).collect::<Vec<_>>(),
             "k": f.k,
             "contour_length": f.contour.len(),
             "fingertips": tips,
