@@ -27,7 +27,9 @@
 //!   is tracked 6 mm high bottoms out at +6 mm, not at 0. The lowest height of every detected press
 //!   (until the finger lifts again) is kept; the finger's level is the median of its last
 //!   `contact_samples` such heights together with `contact_prior` samples at 0 mm, clamped to
-//!   ±`max_contact_offset_mm`, and `touch_mm` and `release_mm` count from that level. Only detected
+//!   ±`max_contact_offset_mm`, and `touch_mm` and `release_mm` count from that level; a bottom beyond
+//!   ±`max_contact_offset_mm` is no bias of the fit but a fit gone wrong (a fingertip 21 mm into the
+//!   desk on the frame of a re-initialisation), and teaches nothing. Only detected
 //!   presses teach it, so a finger that merely hovers never lowers its own threshold to its hover
 //!   height; the price is that a finger tracked more than `touch_mm` high from its first press on is
 //!   never found, nothing ever teaching it.
@@ -283,7 +285,8 @@ impl KeyDetector {
 
     /// Closes the bottom of finger `f`'s last press into its contact samples.
     fn close_bottom(&mut self, f: usize) {
-        if let Some(b) = self.bottom[f].take() {
+        let bound = self.params.max_contact_offset_mm.abs();
+        if let Some(b) = self.bottom[f].take().filter(|b| b.abs() <= bound) {
             let samples = &mut self.contacts[f];
             samples.push(b);
             let keep = self.params.contact_samples;

@@ -18,8 +18,10 @@
 //! when the hand has far to go (it glides at 0.6 m/s at most): the hand moves so the chosen finger's
 //! contact point lies on the key centre, the finger flexes (MCP, PIP, DIP
 //! together; the wrist lowers only if the joint limits do not reach) until its tip touches the surface,
-//! holds, lifts; the neighbouring fingers flex a quarter as much in sympathy. The hand hovers with the
-//! lowest fingertip 12 mm above the keys, with a 1 mm tremor.
+//! holds, lifts; the neighbouring fingers flex a quarter as much in sympathy, and any finger that the
+//! press would push into the desk (a neighbour, as the hand lowers for a short finger) is extended
+//! until its tip clears it by 3 mm. The hand hovers with the lowest fingertip 12 mm above the keys,
+//! with a 1 mm tremor.
 //!
 //! **Sensor noise** (`noise`: 0 none, 1 like a structured-light or ToF camera at 0.5 m, 2 twice as
 //! bad): z-dependent Gaussian noise σ = 1.1 mm·(z / 500 mm)², a +0.1 % depth-scale bias, dropouts at
@@ -177,6 +179,9 @@ fn smoothstep(t: f64) -> f64 {
 }
 
 /// The flexion DoFs a press drives, with their share of the press amount.
+/// How far a finger that is not pressing stays above the desk at least (mm).
+const CLEARANCE_MM: f64 = 3.0;
+
 fn press_dofs(finger: Finger) -> [(Dof, f64); 3] {
     match finger {
         Finger::Thumb => [(Dof::ThumbMcpFlexion, 0.6), (Dof::ThumbIpFlexion, 0.5), (Dof::ThumbTmAbduction, 0.3)],
@@ -536,7 +541,54 @@ impl Planner<'_> {
         let d = key - full;
         t += d - self.up * d.dot(self.up);
         p.set_translation(t);
-        p
+        self.off_the_desk(p, finger)
+    }
+
+    /// `pose` with every finger but `pressing` that would reach into the desk (a neighbour flexed in
+    /// sympathy while the hand lowers for a short finger's press) extended until its tip clears the
+    /// desk by [`CLEARANCE_MM`]: the first extension that does, scanning up from none and then
+    /// bisecting; when none does, the one of the highest tip.
+    fn off_the_desk(&self, pose: HandPose, pressing: Finger) -> HandPose {
+        let mut pose = pose;
+        for g in Finger::ALL {
+            if g == pressing {
+                continue;
+            }
+            let extended = |e: f64| {
+                let mut q = pose;
+                for (dof, share) in press_dofs(g) {
+                    q[dof] -= share * e;
+                }
+                self.limits.clamp(&q)
+            };
+            let height = |q: &HandPose| self.height(self.hand.kinematics.forward(q).fingertip(g));
+            if height(&pose) >= CLEARANCE_MM {
+                continue;
+            }
+            let (step, max) = (0.05, 1.6);
+            let (mut best, mut best_height) = (pose, height(&pose));
+            let mut e = 0.0;
+            while e < max {
+                let next = e + step;
+                let q = extended(next);
+                let h = height(&q);
+                if h >= CLEARANCE_MM {
+                    let (mut lo, mut hi) = (e, next);
+                    for _ in 0..20 {
+                        let mid = 0.5 * (lo + hi);
+                        if height(&extended(mid)) >= CLEARANCE_MM { hi = mid } else { lo = mid }
+                    }
+                    best = extended(hi);
+                    break;
+                }
+                if h > best_height {
+                    (best, best_height) = (q, h);
+                }
+                e = next;
+            }
+            pose = best;
+        }
+        pose
     }
 
     fn tremor(&mut self, p: &HandPose, frame: usize) -> HandPose {

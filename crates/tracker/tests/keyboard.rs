@@ -120,3 +120,28 @@ proptest! {
         prop_assert!((level - bias).abs() < 0.5 * bias.abs() + 1.5, "level {level} for a bias {bias}");
     }
 }
+
+proptest! {
+    /// A press that bottoms out far inside the desk — a fit gone wrong, not a bias — leaves the
+    /// finger's contact level where it was: the presses after it are found at the plane.
+    #[test]
+    fn a_press_deep_in_the_desk_teaches_no_level(finger in 1usize..5, deep in 9.0f64..40.0, hover in 14.0f64..30.0,
+                                                  down in 2usize..5, hold in 1usize..4) {
+        let kb = keyboard();
+        let cell = key_cells().into_iter().find(|c| c.key == 'f').unwrap();
+        let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        let mut heights = tap(hover, -deep, down, hold);
+        for _ in 0..4 {
+            heights.extend(tap(hover, 0.0, down, hold));
+        }
+        let mut events = Vec::new();
+        for (frame, h) in heights.iter().enumerate() {
+            events.extend(detector.push(frame, Some(&tips(&kb, centre, finger, *h, hover))));
+        }
+        events.extend(detector.finish());
+        prop_assert_eq!(events.len(), 5, "events {:?}", events);
+        let level = detector.contact_level(mlfm_kinematics::Finger::ALL[finger]);
+        prop_assert!(level.abs() < 0.5, "level {level} after a press {deep} mm deep");
+    }
+}

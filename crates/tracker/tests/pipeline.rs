@@ -34,6 +34,28 @@ fn generator_presses_touch_the_keys_and_differ_from_the_model() {
 }
 
 #[test]
+fn no_finger_but_the_pressing_one_reaches_into_the_desk() {
+    // the little finger's far keys: the hand lowers for them, and its neighbours flex in sympathy
+    let synth = Synth::new(&SynthParams { text: "qaz".into(), seed: 5, ..SynthParams::default() }).unwrap();
+    let pressing = |frame: usize| {
+        // the finger of the press nearest in time
+        synth.events.iter().min_by_key(|e| e.frame.abs_diff(frame)).map(|e| e.finger)
+    };
+    let mut lowest_other = f64::INFINITY;
+    for frame in 0..synth.len() {
+        let frames = synth.frames(frame);
+        for f in mlfm_kinematics::Finger::ALL {
+            if Some(f) != pressing(frame) {
+                lowest_other = lowest_other.min(synth.keyboard.height(frames.fingertip(f)));
+            }
+        }
+    }
+    assert_eq!(synth.events.len(), 3);
+    // 3 mm of clearance at the press poses; the blends between them may dip a little below
+    assert!(lowest_other > 1.0, "a finger that does not press went to {lowest_other:.2} mm over the desk");
+}
+
+#[test]
 fn write_track_eval_and_survive_bad_frames() {
     let seq = temp("seq");
     let out = temp("out");
