@@ -1,5 +1,5 @@
-//! The soak run: a long sequence through the real `mlfm track` binary, its resident memory sampled
-//! from /proc while it runs, its per-frame times read back from tracks.jsonl.
+//! The soak run: a long sequence through the real `mlfm track` binary, its resident memory and CPU
+//! time sampled from /proc while it runs, its per-frame times read back from tracks.jsonl.
 //!
 //! The long sequence is a generated typing sequence played forwards and backwards (a palindrome, so
 //! the motion never jumps) until it has the frames asked for; its frames are hard links to the
@@ -19,6 +19,40 @@ fn memory_kb(pid: u32) -> Option<(u64, u64)> {
     let field =
         |name: &str| status.lines().find(|l| l.starts_with(name))?.split_whitespace().nth(1)?.parse::<u64>().ok();
     Some((field("VmRSS:")?, field("VmHWM:")?))
+}
+
+/// CPU time (user + system, seconds) a running process has used, from /proc/PID/stat.
+fn cpu_seconds(pid: u32, ticks_per_second: f64) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // the fields after the command name (which may hold spaces, in parentheses): state is the first,
+    // utime the 12th, stime the 13th
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / ticks_per_second)
+}
+
+/// The clock ticks per second of /proc's times (`getconf CLK_TCK`; 100 when that cannot run).
+fn clock_ticks() -> f64 {
+    std::process::Command::new("getconf")
+        .arg("CLK_TCK")
+        .output()
+        .ok()
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .and_then(|s| s.trim().parse::<f64>().ok())
+        .filter(|t| *t > 0.0)
+        .unwrap_or(100.0)
+}
+
+/// CPU seconds at frame `f`, interpolated between the samples (frames done, CPU seconds) around it.
+fn cpu_at(samples: &[(usize, f64)], f: usize) -> Option<f64> {
+    let after = samples.iter().position(|s| s.0 >= f)?;
+    let (f1, c1) = samples[after];
+    let Some(&(f0, c0)) = after.checked_sub(1).map(|i| &samples[i]) else { return Some(c1) };
+    if f1 == f0 {
+        return Some(c1);
+    }
+    Some(c0 + (c1 - c0) * (f - f0) as f64 / (f1 - f0) as f64)
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -108,8 +142,10 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
         .spawn()
         .context("target/release/mlfm: cannot start")?;
     let pid = child.id();
-    // (frames done, rss kB) every quarter second
+    // (frames done, rss kB) and (frames done, CPU seconds) every quarter second
     let mut samples: Vec<(usize, u64)> = Vec::new();
+    let mut cpu: Vec<(usize, f64)> = Vec::new();
+    let ticks = clock_ticks();
     let (mut done, mut offset, mut peak) = (0usize, 0u64, 0u64);
     let tracks = out.join("tracks.jsonl");
     let exit = loop {
@@ -120,6 +156,9 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
             done += count_new_lines(&tracks, &mut offset);
             samples.push((done, rss));
             peak = peak.max(hwm);
+            if let Some(c) = cpu_seconds(pid, ticks).filter(|_| done > 0) {
+                cpu.push((done, c));
+            }
             if samples.len().is_multiple_of(40) {
                 eprint!("\rsoak: {done}/{frames} frames, {:.1} MB resident", rss as f64 / 1024.0);
             }
@@ -142,6 +181,13 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     let mb = |kb: u64| (kb as f64 / 1024.0 * 10.0).round() / 10.0;
     let growth = (fin as f64 - warm as f64) / (warm as f64).max(1.0);
     let change = (last - first) / first;
+    // CPU time per frame over the same windows (from the first frame written: the start-up, reading
+    // the model and estimating the hand's length, is not a frame's): the work the program does,
+    // which a shared host's load does not change the way it changes the wall clock
+    let cpu_ms = |a: usize, b: usize| Some((cpu_at(&cpu, b)? - cpu_at(&cpu, a)?) * 1e3 / (b - a) as f64);
+    let (cpu_first, cpu_last) = (cpu_ms(1, 1000), cpu_ms(frames - 1000, frames.saturating_sub(1)));
+    let cpu_change = cpu_first.zip(cpu_last).map(|(a, b)| (b - a) / a);
+    let round3 = |x: f64| (x * 1e3).round() / 1e3;
     println!(
         "{}",
         serde_json::json!({
@@ -155,6 +201,9 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
             "median_ms_first_1000": (first * 1e3).round() / 1e3,
             "median_ms_last_1000": (last * 1e3).round() / 1e3,
             "time_change": (change * 1e4).round() / 1e4,
+            "cpu_ms_per_frame_first_1000": cpu_first.map(round3),
+            "cpu_ms_per_frame_last_1000": cpu_last.map(round3),
+            "cpu_time_change": cpu_change.map(|c| (c * 1e4).round() / 1e4),
         })
     );
     // the picture: resident MB (red) and the 200-frame running median of ms per frame (blue)
@@ -162,7 +211,12 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     for end in (200..=frames).step_by(100) {
         running.push((end as f64, median(&mut times[end - 200..end].to_vec())));
     }
-    let top = (running.iter().map(|p| p.1).fold(mb(peak), f64::max) / 10.0).ceil().max(1.0) * 10.0;
+    // and the CPU ms per frame over the same windows (green)
+    let running_cpu: Vec<(f64, f64)> = (200..=frames)
+        .step_by(100)
+        .filter_map(|end| Some((end as f64, (cpu_at(&cpu, end)? - cpu_at(&cpu, end - 200)?) * 1e3 / 200.0)))
+        .collect();
+    let top = (running.iter().chain(&running_cpu).map(|p| p.1).fold(mb(peak), f64::max) / 10.0).ceil().max(1.0) * 10.0;
     let plot = LinePlot {
         x_range: (0.0, frames as f64),
         y_range: (0.0, top),
@@ -174,15 +228,23 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
                 color: [200, 40, 40],
             },
             Series { points: running, color: [40, 80, 200] },
+            Series { points: running_cpu, color: [40, 160, 60] },
         ],
     };
     plot.render(640, 400).save(picture).with_context(|| format!("{}: cannot write", picture.display()))?;
-    println!("wrote {} (x: frame; red: resident MB, blue: median ms per frame over 200 frames)", picture.display());
+    println!(
+        "wrote {} (x: frame; red: resident MB, blue: median ms per frame over 200 frames, green: CPU ms per frame over them)",
+        picture.display()
+    );
     if growth > 0.05 {
         bail!("resident memory grew {:.1} % after warm-up ({} → {} MB)", growth * 100.0, mb(warm), mb(fin));
     }
     if change.abs() > 0.10 {
-        bail!("the last 1,000 frames' median time differs from the first's by {:.1} %", change * 100.0);
+        bail!(
+            "the last 1,000 frames' median time differs from the first's by {:.1} % (CPU time per frame: {})",
+            change * 100.0,
+            cpu_change.map_or("not measured".to_string(), |c| format!("{:+.1} %", c * 100.0))
+        );
     }
     Ok(())
 }
