@@ -110,6 +110,11 @@ pub struct TrackerParams {
     /// front-facing vertex around it after a fit's first pairing, and only samples left farther than
     /// the Huber radius, or whose vertex turned away, are searched again (docs/TRACKER.md).
     pub exact_surface_pairs: bool,
+    /// Fit the polygon level once more from the other bend of the most curled finger among
+    /// straighter ones whose tip no measured fingertip explains (its MCP instead of its PIP and DIP,
+    /// which look the same from the camera when the tip hides under the finger), keeping the better
+    /// score (docs/TRACKER.md).
+    pub refit_hidden_finger: bool,
 }
 
 impl Default for TrackerParams {
@@ -135,6 +140,7 @@ impl Default for TrackerParams {
             dip_pip_coupling: 30.0,
             cmc_twist_prior: 30.0,
             exact_surface_pairs: false,
+            refit_hidden_finger: true,
         }
     }
 }
@@ -1182,8 +1188,11 @@ impl Tracker {
                     None => prev,
                 };
                 let (poses, traces) = self.fit_levels(&features, &prediction, &prediction, 1.0, &mut ms);
-                let pose = poses[2];
-                let error = self.fit_score(&pose, &features);
+                let (pose, error) = {
+                    let pose = poses[2];
+                    let error = self.fit_score(&pose, &features);
+                    self.refit_hidden_finger(&features, pose, error, &prediction, &mut ms)
+                };
                 // suspicious: above the loss threshold, or well above what this stream usually scores
                 let mut usual: Vec<f64> = self.recent_scores.iter().copied().collect();
                 usual.sort_by(|a, b| a.total_cmp(b));
@@ -1321,6 +1330,61 @@ impl Tracker {
             ms[level] += started.elapsed().as_secs_f64() * 1e3;
         }
         (poses, traces)
+    }
+
+    /// A curled finger whose tip no measured fingertip explains can bend at its MCP or at its PIP and
+    /// DIP and look the same from the camera; the polygon level fitted again from the other bend (a
+    /// quarter radian moved from the PIP to the MCP, the DIP following two thirds of it) for the most
+    /// curled such finger, kept when it scores better.
+    fn refit_hidden_finger(
+        &mut self,
+        features: &Features,
+        pose: HandPose,
+        error: f64,
+        prediction: &HandPose,
+        ms: &mut [f64; 3],
+    ) -> (HandPose, f64) {
+        if !self.params.refit_hidden_finger {
+            return (pose, error);
+        }
+        let model_tips = self.model.kinematics.forward(&pose).fingertips;
+        let tips =
+            pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, self.params.backed_tips_only);
+        let curled = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
+            .into_iter()
+            .filter(|f| !tips.iter().any(|(g, _)| g == f))
+            .map(|f| (f, pose.0[f.first_dof() + 3]))
+            .filter(|(_, pip)| *pip > 0.8)
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        let Some((finger, _)) = curled else { return (pose, error) };
+        // a finger curled among straighter ones (a press), not a fist
+        let mut others: Vec<f64> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
+            .into_iter()
+            .filter(|f| *f != finger)
+            .map(|f| pose.0[f.first_dof() + 3])
+            .collect();
+        others.sort_by(|a, b| a.total_cmp(b));
+        if others[1] > 0.8 {
+            return (pose, error);
+        }
+        let started = Instant::now();
+        let d = finger.first_dof();
+        let mut alt = pose;
+        alt.0[d + 2] += 0.25;
+        alt.0[d + 3] -= 0.25;
+        alt.0[d + 4] -= 0.25 * DIP_OF_PIP;
+        let alt = self.limits.clamp(&alt);
+        let weights = Weights {
+            tips: self.params.polygon_tip_weight,
+            silhouette: self.params.carry_weight,
+            surface: 1.0,
+            free: self.params.free_weight,
+            depth: self.params.depth_weight,
+        };
+        let (fitted, _) = self.fit(features, &tips, &alt.0, prediction, 1.0, weights, self.params.iterations[2], false);
+        let e = self.fit_score(&fitted, features);
+        ms[2] += started.elapsed().as_secs_f64() * 1e3;
+        if e < error { (fitted, e) } else { (pose, error) }
     }
 
     /// Fits a single level (or any weighting of the terms) from `x0`.

@@ -56,6 +56,29 @@ fn no_finger_but_the_pressing_one_reaches_into_the_desk() {
 }
 
 #[test]
+fn a_little_finger_press_whose_tip_hides_is_found() {
+    // `a` with the right hand's little finger: seen from the camera the pressing finger ends at its
+    // PIP knuckle, its tip hidden under it; the fit must bend it at the MCP to reach the key
+    let synth = Synth::new(&SynthParams { text: "aka".into(), seed: 5, ..SynthParams::default() }).unwrap();
+    let seq = temp("aka");
+    synth.write(&seq, |_, _| {}).unwrap();
+    let mut typed = Vec::new();
+    for refit in [true, false] {
+        let out = temp(if refit { "aka-refit" } else { "aka-plain" });
+        let mut options = TrackOptions::default();
+        options.params.refit_hidden_finger = refit;
+        track_sequence(&seq, &out, &options, |_, _, _| {}).unwrap();
+        let eval = evaluate(&seq, &out).unwrap();
+        println!("refit {refit}: typed {:?}, key precision / recall {:?}", eval.texts.0, eval.prf);
+        typed.push((eval.texts.0.clone(), eval.prf.0, eval.prf.1));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+    let _ = std::fs::remove_dir_all(&seq);
+    assert_eq!(typed[0].0, "aka", "with the refit");
+    assert!(typed[0].1 >= typed[1].1 && typed[0].2 > typed[1].2, "{typed:?}");
+}
+
+#[test]
 fn write_track_eval_and_survive_bad_frames() {
     let seq = temp("seq");
     let out = temp("out");
