@@ -1052,6 +1052,15 @@ fn border_crossings(mask: &[u8], depth: &[u16], w: usize, h: usize, out: &mut Ve
     }
 }
 
+/// The 8-neighbours of pixel `i` that lie in a `w`×`h` image.
+fn neighbours_in(i: usize, w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
+    let (x, y) = ((i % w) as i64, (i / w) as i64);
+    NEIGHBOURS_8.into_iter().filter_map(move |(dx, dy)| {
+        let (qx, qy) = (x + dx, y + dy);
+        (qx >= 0 && qy >= 0 && qx < w as i64 && qy < h as i64).then_some((qx as usize, qy as usize))
+    })
+}
+
 /// Removes from `mask` the pixels beyond `cut` that a fill from `crossing`'s border pixels reaches
 /// through pixels beyond it, stepping between 8-neighbours whose depths differ by at most `step_mm`
 /// (a pixel without a depth passes on the depth it was reached with). Returns whether any went.
@@ -1088,13 +1097,7 @@ fn remove_arm(
     removed.clear();
     while let Some((i, carried)) = stack.pop() {
         removed.push(i);
-        let (x, y) = (i as usize % w, i as usize / w);
-        for (dx, dy) in NEIGHBOURS_8 {
-            let (qx, qy) = (x as i64 + dx, y as i64 + dy);
-            if qx < 0 || qy < 0 || qx >= w as i64 || qy >= h as i64 {
-                continue;
-            }
-            let (qx, qy) = (qx as usize, qy as usize);
+        for (qx, qy) in neighbours_in(i as usize, w, h) {
             let q = qy * w + qx;
             if mask[q] != 1 || !beyond(qx, qy) {
                 continue;
@@ -1189,13 +1192,7 @@ fn remove_arm(
     stack.clear();
     stack.extend(removed.iter().map(|&i| (i, 0)));
     while let Some((i, _)) = stack.pop() {
-        let (x, y) = (i as usize % w, i as usize / w);
-        for (dx, dy) in NEIGHBOURS_8 {
-            let (qx, qy) = (x as i64 + dx, y as i64 + dy);
-            if qx < 0 || qy < 0 || qx >= w as i64 || qy >= h as i64 {
-                continue;
-            }
-            let (qx, qy) = (qx as usize, qy as usize);
+        for (qx, qy) in neighbours_in(i as usize, w, h) {
             let q = qy * w + qx;
             if mask[q] == 1 && fits(qx, qy, depth[q]) {
                 mask[q] = REACHED;
@@ -1221,14 +1218,7 @@ fn remove_arm(
                 if mask[i] == 0 || !in_band(x, y) {
                     continue;
                 }
-                let mut empty = 0;
-                for (dx, dy) in NEIGHBOURS_8 {
-                    let (qx, qy) = (x as i64 + dx, y as i64 + dy);
-                    if qx >= 0 && qy >= 0 && qx < w as i64 && qy < h as i64 && mask[qy as usize * w + qx as usize] == 0
-                    {
-                        empty += 1;
-                    }
-                }
+                let empty = neighbours_in(i, w, h).filter(|(qx, qy)| mask[qy * w + qx] == 0).count();
                 if empty >= 3 {
                     removed.push(i as u32);
                 }

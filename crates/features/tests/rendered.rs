@@ -121,11 +121,9 @@ fn extended_fingertips_are_found_and_located_in_3d() {
     assert!(false_tips * 50 <= frames, "{false_tips} false fingertips in {frames} frames");
 }
 
-#[test]
-fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
-    use mlfm_models::{EllipsoidSpec, PosedEllipsoid, PosedEllipsoids};
+/// The default model's hand, fingers spread a little, pointing up the image 500 mm from the VGA camera.
+fn spread_hand_upright() -> (HandModel, PinholeCamera, mlfm_kinematics::HandFrames) {
     let hand = HandModel::new(&HandShape::default()).unwrap_or_else(|e| panic!("{e}"));
-    let camera = PinholeCamera::vga();
     let mut pose = HandPose::default();
     pose.set_translation(DVec3::new(0.0, 60.0, 500.0));
     pose.set_rotation_vector(DVec3::new(0.0, 0.0, -std::f64::consts::FRAC_PI_2));
@@ -133,6 +131,13 @@ fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
         pose.0[f.first_dof() + 1] = 0.12;
     }
     let frames = hand.kinematics.forward(&pose);
+    (hand, PinholeCamera::vga(), frames)
+}
+
+#[test]
+fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
+    use mlfm_models::{EllipsoidSpec, PosedEllipsoid, PosedEllipsoids};
+    let (hand, camera, frames) = spread_hand_upright();
     let skin = hand.skin.skin(&frames);
     // a forearm: an ellipsoid along the hand's −x from the wrist, running off the image's bottom
     let wrist = frames.camera_from_wrist;
@@ -193,15 +198,7 @@ fn a_forearm_entering_from_the_border_is_cut_at_the_wrist() {
 #[test]
 fn another_forearm_across_the_image_is_cut_away_on_both_sides() {
     use mlfm_models::{EllipsoidSpec, PosedEllipsoid, PosedEllipsoids};
-    let hand = HandModel::new(&HandShape::default()).unwrap_or_else(|e| panic!("{e}"));
-    let camera = PinholeCamera::vga();
-    let mut pose = HandPose::default();
-    pose.set_translation(DVec3::new(0.0, 60.0, 500.0));
-    pose.set_rotation_vector(DVec3::new(0.0, 0.0, -std::f64::consts::FRAC_PI_2));
-    for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
-        pose.0[f.first_dof() + 1] = 0.12;
-    }
-    let frames = hand.kinematics.forward(&pose);
+    let (hand, camera, frames) = spread_hand_upright();
     let skin = hand.skin.skin(&frames);
     let ellipsoid = |camera_from_unit: glam::DAffine3, radii: DVec3| PosedEllipsoid {
         spec: EllipsoidSpec { segment: mlfm_kinematics::Segment::Palm, center: DVec3::ZERO, radii },
