@@ -41,18 +41,20 @@ impl ContourTracer {
             if cur == start {
                 match first_move {
                     None => first_move = Some(d),
-                    // Jacob's criterion: back at the start, leaving the way we first left
-                    Some(m) if m == d => break,
+                    // Jacob's criterion: back at the start, leaving the way we first left (the
+                    // start, pushed again on arriving, is the first point already)
+                    Some(m) if m == d => {
+                        self.points.pop();
+                        break;
+                    }
                     Some(_) => {}
                 }
             }
             let (dx, dy) = NEIGHBOURS_8[d];
             cur = (cur.0 + dx, cur.1 + dy);
-            if cur == start && first_move.is_some() {
-                // do not push the start twice; the loop decides at the next step whether to stop
-            } else {
-                self.points.push((cur.0 as u32, cur.1 as u32));
-            }
+            // the start too: a contour can pass through it more than once (a pixel joining two parts
+            // diagonally), and the loop decides at the next step whether this is the end
+            self.points.push((cur.0 as u32, cur.1 as u32));
             // next search starts just after the background pixel we came past
             search_from = if d % 2 == 0 { (d + 7) % 8 } else { (d + 6) % 8 };
         }
