@@ -63,7 +63,12 @@ enum Task {
     },
     /// Generate the held-out sequences (target/mlfm-heldout: longer texts, other seeds and hands), track
     /// them and print their figures and means; no baseline, nothing fails on them.
-    Heldout,
+    Heldout {
+        /// Which set: 1 (v1–v6, seeds 11–16) or 2 (w1–w6, seeds 41–46, other texts and hands), for
+        /// a second opinion on a change that moves one set's figures by a press or two.
+        #[arg(long, default_value_t = 1)]
+        set: u8,
+    },
     /// Per-stage and end-to-end median milliseconds on the typing cases, one thread and two, as JSON
     /// lines.
     Bench,
@@ -102,7 +107,7 @@ fn main() -> std::process::ExitCode {
 fn run(cli: Cli) -> Result<()> {
     match cli.task {
         Task::Regress { update } => regress(update),
-        Task::Heldout => heldout(),
+        Task::Heldout { set } => heldout(set),
         Task::Bench => bench(),
         Task::Soak { frames, threads, out } => soak::soak(frames, threads, &out),
         Task::Figures { out } => figures(&out),
@@ -182,13 +187,17 @@ fn regress(update: bool) -> Result<()> {
     }
 }
 
-fn heldout() -> Result<()> {
-    let dir = std::env::var_os("MLFM_HELDOUT_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from("target/mlfm-heldout"));
+fn heldout(set: u8) -> Result<()> {
+    let cases = match set {
+        1 => suite::heldout_cases(),
+        2 => suite::second_heldout_cases(),
+        _ => bail!("--set {set}: there are held-out sets 1 and 2"),
+    };
+    let default = if set == 1 { "target/mlfm-heldout" } else { "target/mlfm-heldout2" };
+    let dir = std::env::var_os("MLFM_HELDOUT_DIR").map(std::path::PathBuf::from).unwrap_or_else(|| default.into());
     let t = std::time::Instant::now();
     let options = mlfm_tracker::pipeline::TrackOptions::default();
-    let outcomes = suite::run_list(suite::heldout_cases(), &dir, &options, |line| println!("{line}"))?;
+    let outcomes = suite::run_list(cases, &dir, &options, |line| println!("{line}"))?;
     let n = outcomes.len().max(1) as f64;
     let mean =
         |f: &dyn Fn(&mlfm_tracker::pipeline::Evaluation) -> f64| outcomes.iter().map(|o| f(&o.eval)).sum::<f64>() / n;

@@ -62,6 +62,24 @@ pub(crate) fn heldout_cases() -> Vec<Case> {
     ]
 }
 
+/// A second held-out set (`cargo xtask heldout --set 2`): other texts, seeds 41–46, hands 0.90–1.10×,
+/// two at noise 2.
+pub(crate) fn second_heldout_cases() -> Vec<Case> {
+    let typing = |name, text: &str, seed, noise, hand_scale| Case {
+        name,
+        params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
+        adverse: false,
+    };
+    vec![
+        typing("w1", "bright vixens jump dozy fowl quack", 41, 1, 0.97),
+        typing("w2", "quick zephyrs blow vexing daft jim", 42, 2, 1.03),
+        typing("w3", "two driven jocks help fax my big quiz", 43, 1, 0.90),
+        typing("w4", "five quacking zephyrs jolt my wax bed", 44, 1, 1.10),
+        typing("w5", "the jay pig fox zebra and my wolves quack", 45, 2, 0.95),
+        typing("w6", "crazy fredrick bought many very exquisite opal jewels", 46, 1, 1.05),
+    ]
+}
+
 /// The adverse goals of issue 10 for one outcome: (goal, met). A failed track or eval (a panic, a
 /// NaN that tracks.jsonl's reader rejects) fails the run before this.
 pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {

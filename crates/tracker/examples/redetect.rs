@@ -2,8 +2,9 @@
 //! without tracking again: `redetect SUITE CASE...` reads SUITE/CASE (the sequence) and SUITE/CASE.out
 //! (its tracks), writes the new events and text into a copy under the temporary folder, and prints
 //! each case's key precision, recall, F1 and CER. `MLFM_CONTACT_SAMPLES=0` switches the learnt contact
-//! level off; `MLFM_MIN_DESCENT=MM` and `MLFM_TOUCH=MM` replace the least descent into a contact and
-//! the touch height.
+//! level off, `MLFM_CONTACT_PRIOR=N` sets its prior samples and `MLFM_MAX_OFFSET=MM` its bound;
+//! `MLFM_MIN_DESCENT=MM` and `MLFM_TOUCH=MM` replace the least descent into a contact and the touch
+//! height.
 use std::path::Path;
 
 use mlfm_tracker::keyboard::{KeyDetector, typed_text};
@@ -19,6 +20,12 @@ fn main() -> anyhow::Result<()> {
     }
     if let Some(x) = std::env::var("MLFM_MIN_DESCENT").ok().and_then(|s| s.parse().ok()) {
         params.min_descent_mm = x;
+    }
+    if let Some(n) = std::env::var("MLFM_CONTACT_PRIOR").ok().and_then(|s| s.parse().ok()) {
+        params.contact_prior = n;
+    }
+    if let Some(x) = std::env::var("MLFM_MAX_OFFSET").ok().and_then(|s| s.parse().ok()) {
+        params.max_contact_offset_mm = x;
     }
     if let Some(x) = std::env::var("MLFM_TOUCH").ok().and_then(|s| s.parse().ok()) {
         params.touch_mm = x;
