@@ -37,6 +37,12 @@ pub struct SegmentParams {
     /// between two fingers that touch in the image stays open, where the filter would bridge it
     /// (a seam one pixel wide always has 6 of 9 set around it).
     pub majority_keeps_seams: bool,
+    /// A pixel of the thresholded mask whose depth differs by more than this (mm) from that of every
+    /// measured 4-neighbour is a flying pixel — a depth edge's mix of the two sides, standing alone
+    /// between them — and leaves the mask before the majority filter, which then treats it as the
+    /// measured background it stands in for (a seam between two fingers stays open across it).
+    /// Infinite: off.
+    pub flying_pixel_mm: f64,
     /// When to fill pixels without a measurement (depth 0) that a closing of the mask by a square of
     /// half-size `fill_unknown_mm` (mm at the desk's distance) would add: dropout blobs on the hand (a
     /// saturated or absorbing spot, a specular patch) then no longer notch its outline or sever a
@@ -79,6 +85,7 @@ impl Default for SegmentParams {
             min_plane_fraction: 0.2,
             majority_filter: true,
             majority_keeps_seams: true,
+            flying_pixel_mm: 20.0,
             fill_unknown: FillUnknown::WhenEnclosed,
             fill_unknown_mm: 6.0,
             fill_enclosed_fraction: 0.02,
@@ -409,6 +416,9 @@ impl Segmenter {
                 rect.include(first, v);
                 rect.include(last, v);
             }
+        }
+        if self.params.flying_pixel_mm.is_finite() && !rect.is_empty() {
+            drop_flying_pixels(&mut self.mask, depth, w, h, rect, self.params.flying_pixel_mm);
         }
         if self.params.majority_filter {
             rect = majority_3x3(&mut self.mask, depth, self.params.majority_keeps_seams, &mut self.bytes, w, h, rect);
@@ -1563,6 +1573,43 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
     }
 }
 
+/// Takes out of `mask` (inside its box `rect`) each pixel with a measured 4-neighbour whose depths all
+/// differ from its own by more than `step_mm` ([`SegmentParams::flying_pixel_mm`]). The test reads
+/// the depths only, so the mask is written in place; a neighbour beyond the image is unmeasured.
+fn drop_flying_pixels(mask: &mut [u8], depth: &[u16], w: usize, h: usize, rect: Rect, step_mm: f64) {
+    if w == 0 || h == 0 || rect.is_empty() {
+        return;
+    }
+    // depths are whole millimetres: |a − b| ≤ step is |a − b| ≤ ⌊step⌋
+    let step = step_mm.max(0.0).min(f64::from(u16::MAX)).floor() as u16;
+    let (x0, x1, y1) = (rect.x0, rect.x1.min(w - 1), rect.y1.min(h - 1));
+    for y in rect.y0..=y1 {
+        let row = &depth[y * w..(y + 1) * w];
+        // run by run of mask pixels, each run's start found 16 bytes at a time (most of the box is desk)
+        let mut x = x0;
+        while x <= x1 {
+            let Some(skip) = first_set(&mask[y * w + x..=y * w + x1]) else { break };
+            x += skip;
+            while x <= x1 && mask[y * w + x] != 0 {
+                let (i, z) = (y * w + x, row[x]);
+                let near = |d: u16| d != 0 && d.abs_diff(z) <= step;
+                // nearly every pixel has a near neighbour in its row: the column is read only when not
+                let (left, right) = (x.checked_sub(1).map(|u| row[u]), row.get(x + 1).copied());
+                if !(left.is_some_and(near) || right.is_some_and(near)) {
+                    let up = y.checked_sub(1).map(|v| depth[v * w + x]);
+                    let down = (y + 1 < h).then(|| depth[i + w]);
+                    if !(up.is_some_and(near) || down.is_some_and(near))
+                        && [left, right, up, down].into_iter().flatten().any(|d| d != 0)
+                    {
+                        mask[i] = 0;
+                    }
+                }
+                x += 1;
+            }
+        }
+    }
+}
+
 /// Yokoi's 8-connectivity number of pixel `x` of row `r1` (rows `r0` above and `r2` below; zeros
 /// beyond the ends): the number of separate 8-connected parts of the mask in its 3×3 ring (0 for a
 /// pixel inside the mask or alone).
@@ -1717,6 +1764,69 @@ mod tests {
         let mut m = mask.clone();
         majority_3x3(&mut m, &vec![0u16; w * h], true, &mut scratch, w, h, rect);
         assert!((1..h - 1).all(|y| m[y * w + seam_x(y)] == 1));
+    }
+
+    /// A flying pixel in that seam (a depth between the fingers' and the desk's, so it stands above the
+    /// desk) bridges it through the majority filter unless it is dropped first; nothing of the
+    /// fingers themselves is dropped.
+    #[test]
+    fn a_flying_pixel_in_a_seam_is_dropped_and_the_seam_stays_open() {
+        let (w, h) = (12, 8);
+        let seam = |i: usize| i % w == 5 || i % w == 11;
+        let (fly_x, fly_y) = (5, 4);
+        let depth: Vec<u16> = (0..w * h)
+            .map(|i| {
+                if (i % w, i / w) == (fly_x, fly_y) {
+                    470
+                } else if seam(i) {
+                    540
+                } else {
+                    400
+                }
+            })
+            .collect();
+        // thresholded: fingers and the flying pixel stand above the desk
+        let mask: Vec<u8> = (0..w * h).map(|i| u8::from(depth[i] < 535)).collect();
+        let rect = Rect { x0: 0, y0: 0, x1: w - 1, y1: h - 1 };
+        let mut scratch = Vec::new();
+        for drop in [false, true] {
+            let mut m = mask.clone();
+            if drop {
+                drop_flying_pixels(&mut m, &depth, w, h, rect, 20.0);
+                let gone: Vec<usize> = (0..w * h).filter(|i| m[*i] != mask[*i]).collect();
+                assert_eq!(gone, vec![fly_y * w + fly_x], "only the flying pixel goes");
+            }
+            majority_3x3(&mut m, &depth, true, &mut scratch, w, h, rect);
+            let open = (1..h - 1).all(|y| m[y * w + 5] == 0);
+            assert_eq!(open, drop, "dropped {drop}: seam {}", if open { "open" } else { "bridged" });
+        }
+    }
+
+    proptest! {
+        /// A smooth surface with noise well under the step keeps every pixel, dropouts or not.
+        #[test]
+        fn a_smooth_noisy_surface_loses_no_pixel(
+            w in 2usize..40,
+            h in 2usize..40,
+            slope in -3.0f64..3.0,
+            noise in proptest::collection::vec(-4i32..=4, 1..50),
+            drop in proptest::collection::vec(proptest::bool::weighted(0.2), 1..31),
+        ) {
+            let depth: Vec<u16> = (0..w * h)
+                .map(|i| {
+                    if drop[i % drop.len()] {
+                        0
+                    } else {
+                        (450.0 + slope * (i % w) as f64 + f64::from(noise[i % noise.len()])).round() as u16
+                    }
+                })
+                .collect();
+            // the thresholded mask: every measured pixel
+            let measured: Vec<u8> = depth.iter().map(|d| u8::from(*d != 0)).collect();
+            let mut mask = measured.clone();
+            drop_flying_pixels(&mut mask, &depth, w, h, Rect { x0: 0, y0: 0, x1: w - 1, y1: h - 1 }, 20.0);
+            prop_assert!(mask == measured);
+        }
     }
 
     /// The passing depths by testing every u16.

@@ -1,7 +1,8 @@
-//! The segmentation against a plain reference: per-pixel threshold against the fitted plane, a 3×3
-//! majority vote counted pixel by pixel, the largest 8-connected component by flood fill, the forearm
-//! cut by a whole-image chamfer transform, the component again — the straightforward forms of what
-//! `Segmenter` does with interval maps, boxes and run labelling. The masks must be equal, bit for bit.
+//! The segmentation against a plain reference: per-pixel threshold against the fitted plane, flying
+//! pixels dropped by their 4-neighbours' depths, a 3×3 majority vote counted pixel by pixel, the
+//! largest 8-connected component by flood fill, the forearm cut by a whole-image chamfer transform,
+//! the component again — the straightforward forms of what `Segmenter` does with interval maps,
+//! boxes and run labelling. The masks must be equal, bit for bit.
 
 use mlfm_features::{FillUnknown, SegmentParams, Segmenter, SurfacePlane};
 use mlfm_kinematics::PinholeCamera;
@@ -222,10 +223,37 @@ fn cut_forearm(mask: &mut [u8], stands: &[u8], depth: &[u16], w: usize, h: usize
     }
 }
 
+/// The mask less its flying pixels: those with a measured 4-neighbour and none within `step_mm`.
+fn without_flying_pixels(mask: &[u8], depth: &[u16], w: usize, h: usize, step_mm: f64) -> Vec<u8> {
+    let mut out = mask.to_vec();
+    for y in 0..h as i64 {
+        for x in 0..w as i64 {
+            let i = y as usize * w + x as usize;
+            if mask[i] == 0 {
+                continue;
+            }
+            let measured: Vec<f64> = [(1, 0), (-1, 0), (0, 1), (0, -1)]
+                .into_iter()
+                .filter(|(dx, dy)| x + dx >= 0 && y + dy >= 0 && x + dx < w as i64 && y + dy < h as i64)
+                .map(|(dx, dy)| depth[(y + dy) as usize * w + (x + dx) as usize])
+                .filter(|d| *d != 0)
+                .map(f64::from)
+                .collect();
+            if !measured.is_empty() && measured.iter().all(|d| (d - f64::from(depth[i])).abs() > step_mm) {
+                out[i] = 0;
+            }
+        }
+    }
+    out
+}
+
 fn reference(depth: &[u16], camera: &PinholeCamera, plane: Option<SurfacePlane>, params: &SegmentParams) -> Vec<u8> {
     let (w, h) = (camera.width, camera.height);
     let stands = threshold(depth, camera, plane, params);
     let mut mask = stands.clone();
+    if params.flying_pixel_mm.is_finite() {
+        mask = without_flying_pixels(&mask, depth, w, h, params.flying_pixel_mm);
+    }
     if params.majority_filter && w >= 3 && h >= 3 {
         mask = majority(&mask, depth, params.majority_keeps_seams, w, h);
     }
@@ -291,6 +319,7 @@ proptest! {
         drop in proptest::collection::vec(proptest::bool::weighted(0.05), 1..97),
         majority_filter in any::<bool>(),
         majority_keeps_seams in any::<bool>(),
+        flying_pixel_mm in prop_oneof![Just(f64::INFINITY), 2.0f64..40.0],
         cut_forearm in any::<bool>(),
         frames in 1usize..4,
     ) {
@@ -300,6 +329,7 @@ proptest! {
         let params = SegmentParams {
             majority_filter,
             majority_keeps_seams,
+            flying_pixel_mm,
             cut_forearm,
             fill_unknown: FillUnknown::Never,
             arm_min_width_mm: f64::INFINITY,
