@@ -7,10 +7,11 @@
 //!   or `rearm_mm` above its lowest, since its last press — hysteresis, so one press is one event and
 //!   noise near the surface does not bounce, while a fingertip tracked a few millimetres low still
 //!   re-arms when it lifts);
-//! - the finger must have come down by itself: its height fell by at least `min_descent_mm` over the
-//!   last `descent_frames` frames more than the median of the other fingers' fell (a whole hand that
-//!   lowers presses nothing; a neighbour dragged along in sympathy, or a hand resting on the desk, does
-//!   not descend that far);
+//! - the finger must have come down by itself: its height fell by at least `min_descent_mm`
+//!   (`thumb_min_descent_mm` for the thumb, which hovers lower over the space bar) over the last
+//!   `descent_frames` frames more than the median of the other four fingers' fell (the mean of the
+//!   middle two: a whole hand that lowers presses nothing; a neighbour dragged along in sympathy, or
+//!   a hand resting on the desk, does not descend that far);
 //! - when several fingers touch in the same frame, only the one that descended most is taken, unless
 //!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
@@ -187,6 +188,8 @@ pub struct DetectorParams {
     pub rearm_mm: f64,
     /// Least descent into a contact (mm) ...
     pub min_descent_mm: f64,
+    /// ... for the thumb, which hovers lower over the space bar and travels less to press it (mm).
+    pub thumb_min_descent_mm: f64,
     /// ... over this many frames.
     pub descent_frames: usize,
     /// Simultaneous contacts are kept when they descended at least this fraction of the deepest one.
@@ -210,6 +213,7 @@ impl Default for DetectorParams {
             release_mm: 7.0,
             rearm_mm: 4.0,
             min_descent_mm: 6.0,
+            thumb_min_descent_mm: 5.0,
             descent_frames: 6,
             simultaneous_ratio: 0.8,
             min_interval_frames: 3,
@@ -370,9 +374,13 @@ impl KeyDetector {
                 // the finger's own descent: what the other fingers (the hand) did not do with it
                 let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
                 others.sort_by(|a, b| a.total_cmp(b));
-                let descent = descents[f] - others[others.len() / 2].max(0.0);
+                // the hand's descent: the median of the other four (the mean of the middle two; the upper
+                // one alone is often a neighbour flexed in sympathy)
+                let hand_descent = 0.5 * (others[(others.len() - 1) / 2] + others[others.len() / 2]);
+                let descent = descents[f] - hand_descent.max(0.0);
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
-                if descent >= p.min_descent_mm && spaced {
+                let need = if f == Finger::Thumb.index() { p.thumb_min_descent_mm } else { p.min_descent_mm };
+                if descent >= need && spaced {
                     candidates.push((f, descent));
                 }
             }
