@@ -728,7 +728,14 @@ impl Planner<'_> {
             let drift = self.keyboard.row_dir * 50.0 * t.sin() + self.keyboard.col_dir * 20.0 * (2.0 * t).sin();
             let along = smoothstep(i as f64 / (0.2 * n as f64));
             p.set_translation(rest.translation() + (base - rest.translation()) * along + drift);
-            let p = self.tremor(&p, i);
+            let mut p = self.tremor(&p, i);
+            // fingers curling from the hover sweep their tips and knuckles down: the hand lifts so that
+            // no skin goes into the desk (it may rest on it)
+            let skinned = self.hand.skin.skin(&self.hand.kinematics.forward(&p));
+            let lowest = skinned.vertices.iter().map(|v| self.height(*v)).fold(f64::INFINITY, f64::min);
+            if lowest < 0.0 {
+                p.set_translation(p.translation() - self.up * lowest);
+            }
             self.poses.push(p);
         }
     }

@@ -56,6 +56,19 @@ fn no_finger_but_the_pressing_one_reaches_into_the_desk() {
 }
 
 #[test]
+fn a_fist_forming_over_the_desk_keeps_its_skin_out_of_it() {
+    // curling from the hover, the fingers sweep their tips and knuckles down toward the desk
+    let synth = Synth::new(&SynthParams { kind: MotionKind::Fist, seed: 3, ..SynthParams::default() }).unwrap();
+    let mut lowest = f64::INFINITY;
+    for frame in 0..synth.len() {
+        let skinned = synth.hand.skin.skin(&synth.frames(frame));
+        lowest = skinned.vertices.iter().map(|v| synth.keyboard.height(*v)).fold(lowest, f64::min);
+    }
+    assert!(synth.len() > 30);
+    assert!(lowest > -1e-6, "the fist's skin went to {lowest:.2} mm over the desk");
+}
+
+#[test]
 fn a_little_finger_press_whose_tip_hides_is_found() {
     // `a` with the right hand's little finger: seen from the camera the pressing finger ends at its
     // PIP knuckle, its tip hidden under it; the fit must bend it at the MCP to reach the key
