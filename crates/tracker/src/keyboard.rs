@@ -9,9 +9,9 @@
 //!   re-arms when it lifts);
 //! - the finger must have come down by itself: its height fell by at least `min_descent_mm`
 //!   (`thumb_min_descent_mm` for the thumb, which hovers lower over the space bar) over the last
-//!   `descent_frames` frames more than the median of the other four fingers' fell (the mean of the
-//!   middle two: a whole hand that lowers presses nothing; a neighbour dragged along in sympathy, or
-//!   a hand resting on the desk, does not descend that far);
+//!   `descent_frames` frames more than the other four fingers' median fell (the upper of their middle
+//!   two: a whole hand that lowers presses nothing; a neighbour dragged along in sympathy, or a hand
+//!   resting on the desk, does not descend that far);
 //! - when several fingers touch in the same frame, only the one that descended most is taken, unless
 //!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
@@ -374,9 +374,9 @@ impl KeyDetector {
                 // the finger's own descent: what the other fingers (the hand) did not do with it
                 let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
                 others.sort_by(|a, b| a.total_cmp(b));
-                // the hand's descent: the median of the other four (the mean of the middle two; the upper
-                // one alone is often a neighbour flexed in sympathy)
-                let hand_descent = 0.5 * (others[(others.len() - 1) / 2] + others[others.len() / 2]);
+                // the hand's descent: the upper of the other four's middle two (their mean, the true
+                // median, took a fist forming over the desk for a press: docs/TRACKER.md)
+                let hand_descent = others[others.len() / 2];
                 let descent = descents[f] - hand_descent.max(0.0);
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
                 let need = if f == Finger::Thumb.index() { p.thumb_min_descent_mm } else { p.min_descent_mm };
