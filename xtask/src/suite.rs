@@ -43,40 +43,39 @@ pub(crate) fn cases() -> Vec<Case> {
     ]
 }
 
+/// A held-out typing sequence: `text` typed at sensor-noise level `noise` by a hand scaled `hand_scale`.
+fn held_out(name: &'static str, text: &str, seed: u64, noise: u8, hand_scale: f64) -> Case {
+    Case {
+        name,
+        params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
+        adverse: false,
+    }
+}
+
 /// Sequences kept out of the suite, to check that what a change gains on the suite is not a fit to
 /// it: longer texts (26–37 presses each), other seeds and hand sizes, one at noise 2. No baseline:
 /// `cargo xtask heldout` prints their figures.
 pub(crate) fn heldout_cases() -> Vec<Case> {
-    let typing = |name, text: &str, seed, noise, hand_scale| Case {
-        name,
-        params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
-        adverse: false,
-    };
     vec![
-        typing("v1", "pack my box with five dozen jugs", 11, 1, 1.0),
-        typing("v2", "sphinx of black quartz judge my vow", 12, 1, 0.95),
-        typing("v3", "how vexingly quick daft zebras jump", 13, 1, 1.05),
-        typing("v4", "the five boxing wizards jump quickly", 14, 2, 1.0),
-        typing("v5", "waltz bad nymph for quick jigs vex", 15, 1, 0.92),
-        typing("v6", "jackdaws love my big sphinx of quartz", 16, 1, 1.08),
+        held_out("v1", "pack my box with five dozen jugs", 11, 1, 1.0),
+        held_out("v2", "sphinx of black quartz judge my vow", 12, 1, 0.95),
+        held_out("v3", "how vexingly quick daft zebras jump", 13, 1, 1.05),
+        held_out("v4", "the five boxing wizards jump quickly", 14, 2, 1.0),
+        held_out("v5", "waltz bad nymph for quick jigs vex", 15, 1, 0.92),
+        held_out("v6", "jackdaws love my big sphinx of quartz", 16, 1, 1.08),
     ]
 }
 
 /// A second held-out set (`cargo xtask heldout --set 2`): other texts, seeds 41–46, hands 0.90–1.10×,
 /// two at noise 2.
 pub(crate) fn second_heldout_cases() -> Vec<Case> {
-    let typing = |name, text: &str, seed, noise, hand_scale| Case {
-        name,
-        params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
-        adverse: false,
-    };
     vec![
-        typing("w1", "bright vixens jump dozy fowl quack", 41, 1, 0.97),
-        typing("w2", "quick zephyrs blow vexing daft jim", 42, 2, 1.03),
-        typing("w3", "two driven jocks help fax my big quiz", 43, 1, 0.90),
-        typing("w4", "five quacking zephyrs jolt my wax bed", 44, 1, 1.10),
-        typing("w5", "the jay pig fox zebra and my wolves quack", 45, 2, 0.95),
-        typing("w6", "crazy fredrick bought many very exquisite opal jewels", 46, 1, 1.05),
+        held_out("w1", "bright vixens jump dozy fowl quack", 41, 1, 0.97),
+        held_out("w2", "quick zephyrs blow vexing daft jim", 42, 2, 1.03),
+        held_out("w3", "two driven jocks help fax my big quiz", 43, 1, 0.90),
+        held_out("w4", "five quacking zephyrs jolt my wax bed", 44, 1, 1.10),
+        held_out("w5", "the jay pig fox zebra and my wolves quack", 45, 2, 0.95),
+        held_out("w6", "crazy fredrick bought many very exquisite opal jewels", 46, 1, 1.05),
     ]
 }
 
