@@ -2,7 +2,8 @@
 //! 1. **skeletal level** — the contour fingertips against the model fingers' image-extremal outline
 //!    points (a contour tip is where a finger's outline reaches furthest, which for a curled finger is
 //!    not its anatomical tip), residuals in the image (mm at the model point's depth), the hand moved
-//!    rigidly: five image points cannot say how twenty finger joints bend;
+//!    rigidly: five image points cannot say how twenty finger joints bend; with fewer than four tips
+//!    paired, only shifted across the image (`rigid_min_tips`);
 //! 2. **ellipsoid level** — finger-silhouette pixels against the nearest visible ellipsoid outline
 //!    point (eq. 13 Jacobians through the point's segment), plus a *free-space* term: outline points
 //!    that project where the depth map sees the desk are pulled to the nearest pixel that does not
@@ -115,6 +116,12 @@ pub struct TrackerParams {
     /// which look the same from the camera when the tip hides under the finger), keeping the better
     /// score (docs/TRACKER.md).
     pub refit_hidden_finger: bool,
+    /// The skeletal level moves the hand rigidly only when at least this many fingertips are paired;
+    /// with fewer it only shifts the hand across the image (its distance from the camera and its
+    /// rotation kept): from three points' image positions a rigid pose is the perspective-three-point
+    /// problem, as many equations as unknowns and up to four solutions, and with contour tips a few
+    /// pixels off the fit flew to one of them (docs/TRACKER.md). 0: always rigid.
+    pub rigid_min_tips: usize,
 }
 
 impl Default for TrackerParams {
@@ -141,6 +148,7 @@ impl Default for TrackerParams {
             cmc_twist_prior: 30.0,
             exact_surface_pairs: false,
             refit_hidden_finger: true,
+            rigid_min_tips: 4,
         }
     }
 }
@@ -1430,6 +1438,13 @@ impl Tracker {
         if rigid {
             lower[6..].copy_from_slice(&x[6..]);
             upper[6..].copy_from_slice(&x[6..]);
+            // the skeletal level with fewer than `rigid_min_tips` tips: their image positions cannot
+            // fix a rigid pose (three give as many equations as unknowns, with up to four solutions),
+            // so the hand only shifts across the image, its distance and rotation kept
+            if weights.surface == 0.0 && weights.silhouette == 0.0 && tips.len() < self.params.rigid_min_tips {
+                lower[2..6].copy_from_slice(&x[2..6]);
+                upper[2..6].copy_from_slice(&x[2..6]);
+            }
         }
         // SCG runs on variables scaled to millimetres of motion (angle × lever arm): conjugate
         // directions on mm and radians mixed converge many times slower
