@@ -219,7 +219,7 @@ fn bench() -> Result<()> {
     let dir = suite::work_dir();
     for threads in [1usize, 2] {
         let options = mlfm_tracker::pipeline::TrackOptions { threads, ..Default::default() };
-        for o in suite::run_cases(&dir, &options, |c| !c.adverse, |_| {})? {
+        for o in suite::run_cases(&dir, &options, |c| !c.adverse && !c.stripes, |_| {})? {
             let stages: serde_json::Map<String, serde_json::Value> = o
                 .summary
                 .stage_median_ms

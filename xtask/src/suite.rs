@@ -13,6 +13,9 @@ pub(crate) struct Case {
     pub(crate) params: SynthParams,
     /// An adverse condition (issue 10): its goals are reported beside the baseline comparison.
     pub(crate) adverse: bool,
+    /// Through the colour-stripe path (`cargo xtask synth --ranging stripes`): simulated captures
+    /// decoded into the depth the tracker reads.
+    pub(crate) stripes: bool,
 }
 
 /// The fixed suite: typing with noise 1 and 2, hands 0.9× and 1.1×, a hand that leaves and returns.
@@ -25,8 +28,8 @@ pub(crate) fn cases() -> Vec<Case> {
         kind,
         ..SynthParams::default()
     };
-    let case = |name, params| Case { name, params, adverse: false };
-    let adverse = |name, params| Case { name, params, adverse: true };
+    let case = |name, params| Case { name, params, adverse: false, stripes: false };
+    let adverse = |name, params| Case { name, params, adverse: true, stripes: false };
     let hello = |seed| typing("hello world", seed, 1, 1.0, MotionKind::Typing);
     vec![
         case("hello-noise1", hello(1)),
@@ -40,6 +43,13 @@ pub(crate) fn cases() -> Vec<Case> {
         adverse("fist", typing("", 36, 1, 1.0, MotionKind::Fist)),
         adverse("fast-1m-s", SynthParams { glide_mm_s: 1000.0, ..typing("qpzmqp", 35, 1, 1.0, MotionKind::Typing) }),
         adverse("crossing-forearm", SynthParams { crossing_arm: true, ..hello(32) }),
+        // the paper's whole sensing path: the demo's motion through the stripes (docs/RANGING.md)
+        Case {
+            name: "stripes-hello",
+            params: SynthParams { text: "hello".into(), seed: 7, ..SynthParams::default() },
+            adverse: false,
+            stripes: true,
+        },
     ]
 }
 
@@ -49,6 +59,7 @@ fn held_out(name: &'static str, text: &str, seed: u64, noise: u8, hand_scale: f6
         name,
         params: SynthParams { text: text.into(), seed, noise, hand_scale, ..SynthParams::default() },
         adverse: false,
+        stripes: false,
     }
 }
 
@@ -138,7 +149,7 @@ pub(crate) fn run_list(
         let seq = dir.join(case.name);
         if !seq.join("groundtruth.jsonl").exists() {
             let synth = Synth::new(&case.params).map_err(anyhow::Error::msg)?;
-            synth.write(&seq, |_, _| {})?;
+            synth.write_as(&seq, case.stripes, |_, _| {})?;
         }
         let result = dir.join(format!("{}.out", case.name));
         let summary = track_sequence(&seq, &result, options, |_, _, _| {})?;

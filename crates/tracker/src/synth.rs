@@ -978,21 +978,32 @@ impl Synth {
                 .with_context(|| format!("{}: cannot create", dir.join("color").display()))?;
             write("rig.json", rig_json(r))?;
         }
-        for i in 0..self.len() {
-            let depth = match &rig {
+        // the captures of a few frames at a time on rayon's threads (each frame's capture depends on
+        // its number alone, so the files are the same with any number of threads)
+        let frames: Vec<usize> = (0..self.len()).collect();
+        for chunk in frames.chunks(if rig.is_some() { 8 } else { 1 }) {
+            let captures: Vec<Option<(Vec<[u8; 3]>, Vec<u16>)>> = match &rig {
                 Some(r) => {
-                    let (rgb, depth) = self.capture_frame(i, r);
-                    let path = dir.join("color").join(format!("{i:06}.png"));
-                    let (w, h) = (self.camera.width as u32, self.camera.height as u32);
-                    image::RgbImage::from_fn(w, h, |x, y| image::Rgb(rgb[(y * w + x) as usize]))
-                        .save(&path)
-                        .with_context(|| format!("{}: cannot write", path.display()))?;
-                    depth
+                    use rayon::prelude::*;
+                    chunk.par_iter().map(|&i| Some(self.capture_frame(i, r))).collect()
                 }
-                None => self.render_frame(i, &mut clean),
+                None => vec![None; chunk.len()],
             };
-            write_depth_png(&depth_path(dir, i), &depth, self.camera.width, self.camera.height)?;
-            progress(i + 1, self.len());
+            for (&i, capture) in chunk.iter().zip(captures) {
+                let depth = match capture {
+                    Some((rgb, depth)) => {
+                        let path = dir.join("color").join(format!("{i:06}.png"));
+                        let (w, h) = (self.camera.width as u32, self.camera.height as u32);
+                        image::RgbImage::from_fn(w, h, |x, y| image::Rgb(rgb[(y * w + x) as usize]))
+                            .save(&path)
+                            .with_context(|| format!("{}: cannot write", path.display()))?;
+                        depth
+                    }
+                    None => self.render_frame(i, &mut clean),
+                };
+                write_depth_png(&depth_path(dir, i), &depth, self.camera.width, self.camera.height)?;
+                progress(i + 1, self.len());
+            }
         }
         write_lines(&dir.join("groundtruth.jsonl"), (0..self.len()).map(|i| self.groundtruth_json(i)))?;
         write_lines(&dir.join("events.jsonl"), self.events.iter().map(|e| e.to_json()))?;
