@@ -373,6 +373,9 @@ impl Synth {
     }
 }
 
+/// A simulated colour capture and the depth decoded from it ([`Synth::capture_frame`]).
+type Capture = (Vec<[u8; 3]>, Vec<u16>);
+
 /// A rig as rig-format.md's JSON.
 fn rig_json(rig: &mlfm_ranging::Rig) -> String {
     let device = |d: &mlfm_ranging::Device| {
@@ -982,7 +985,7 @@ impl Synth {
         // its number alone, so the files are the same with any number of threads)
         let frames: Vec<usize> = (0..self.len()).collect();
         for chunk in frames.chunks(if rig.is_some() { 8 } else { 1 }) {
-            let captures: Vec<Option<(Vec<[u8; 3]>, Vec<u16>)>> = match &rig {
+            let captures: Vec<Option<Capture>> = match &rig {
                 Some(r) => {
                     use rayon::prelude::*;
                     chunk.par_iter().map(|&i| Some(self.capture_frame(i, r))).collect()
