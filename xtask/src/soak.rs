@@ -4,6 +4,11 @@
 //! The long sequence is a generated typing sequence played forwards and backwards (a palindrome, so
 //! the motion never jumps) until it has the frames asked for; its frames are hard links to the
 //! generated PNGs, so 10,000 frames cost no disk. The tracker sees an ordinary sequence folder.
+//!
+//! Every second the monitor also times a fixed piece of arithmetic (the reference): on a shared
+//! machine the wall clock of the same work moves by a quarter within minutes, so per-frame time is
+//! judged relative to the reference measured over the same frames (the wall clock's and the CPU
+//! time's changes are printed beside it).
 
 use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
@@ -53,6 +58,20 @@ fn cpu_at(samples: &[(usize, f64)], f: usize) -> Option<f64> {
         return Some(c1);
     }
     Some(c0 + (c1 - c0) * (f - f0) as f64 / (f1 - f0) as f64)
+}
+
+/// Milliseconds a fixed piece of arithmetic takes now (about 1.4 ms on this VM): the host's speed at
+/// this moment, which a shared machine changes by a quarter within minutes whatever the program does.
+fn reference_ms() -> f64 {
+    let started = Instant::now();
+    let mut x = [1.0f64; 4096];
+    for _ in 0..200 {
+        for v in x.iter_mut() {
+            *v = (*v * 1.000_001 + 0.5).sqrt();
+        }
+        std::hint::black_box(&mut x);
+    }
+    started.elapsed().as_secs_f64() * 1e3
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -145,6 +164,8 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     // (frames done, rss kB) and (frames done, CPU seconds) every quarter second
     let mut samples: Vec<(usize, u64)> = Vec::new();
     let mut cpu: Vec<(usize, f64)> = Vec::new();
+    // (frames done, the reference's ms) every second
+    let mut reference: Vec<(usize, f64)> = Vec::new();
     let ticks = clock_ticks();
     let (mut done, mut offset, mut peak) = (0usize, 0u64, 0u64);
     let tracks = out.join("tracks.jsonl");
@@ -158,6 +179,9 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
             peak = peak.max(hwm);
             if let Some(c) = cpu_seconds(pid, ticks).filter(|_| done > 0) {
                 cpu.push((done, c));
+            }
+            if samples.len().is_multiple_of(4) {
+                reference.push((done, reference_ms()));
             }
             if samples.len().is_multiple_of(40) {
                 eprint!("\rsoak: {done}/{frames} frames, {:.1} MB resident", rss as f64 / 1024.0);
@@ -187,6 +211,14 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     let cpu_ms = |a: usize, b: usize| Some((cpu_at(&cpu, b)? - cpu_at(&cpu, a)?) * 1e3 / (b - a) as f64);
     let (cpu_first, cpu_last) = (cpu_ms(1, 1000), cpu_ms(frames - 1000, frames.saturating_sub(1)));
     let cpu_change = cpu_first.zip(cpu_last).map(|(a, b)| (b - a) / a);
+    // each window's median frame time over the median reference time measured while it ran: the
+    // program's time relative to what the host gave a thread then
+    let reference_in = |a: usize, b: usize| {
+        let mut r: Vec<f64> = reference.iter().filter(|s| s.0 >= a && s.0 <= b).map(|s| s.1).collect();
+        Some(median(&mut r)).filter(|m| m.is_finite() && *m > 0.0)
+    };
+    let (ref_first, ref_last) = (reference_in(1, 1000), reference_in(frames - 1000, frames));
+    let relative_change = ref_first.zip(ref_last).map(|(a, b)| (last / b - first / a) / (first / a));
     let round3 = |x: f64| (x * 1e3).round() / 1e3;
     println!(
         "{}",
@@ -204,6 +236,9 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
             "cpu_ms_per_frame_first_1000": cpu_first.map(round3),
             "cpu_ms_per_frame_last_1000": cpu_last.map(round3),
             "cpu_time_change": cpu_change.map(|c| (c * 1e4).round() / 1e4),
+            "reference_ms_first_1000": ref_first.map(round3),
+            "reference_ms_last_1000": ref_last.map(round3),
+            "relative_time_change": relative_change.map(|c| (c * 1e4).round() / 1e4),
         })
     );
     // the picture: resident MB (red) and the 200-frame running median of ms per frame (blue)
@@ -239,12 +274,23 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     if growth > 0.05 {
         bail!("resident memory grew {:.1} % after warm-up ({} → {} MB)", growth * 100.0, mb(warm), mb(fin));
     }
-    if change.abs() > 0.10 {
+    // the verdict on the time relative to the host's speed; the wall clock's change is printed too
+    let percent = |c: Option<f64>| c.map_or("not measured".to_string(), |c| format!("{:+.1} %", c * 100.0));
+    let judged = relative_change.unwrap_or(change);
+    if judged.abs() > 0.10 {
         bail!(
-            "the last 1,000 frames' median time differs from the first's by {:.1} % (CPU time per frame: {})",
+            "the last 1,000 frames' median time differs from the first's by {} relative to the host's speed \
+             (wall clock {:+.1} %, CPU time per frame {})",
+            percent(Some(judged)),
             change * 100.0,
-            cpu_change.map_or("not measured".to_string(), |c| format!("{:+.1} %", c * 100.0))
+            percent(cpu_change)
         );
     }
+    eprintln!(
+        "soak: per-frame time relative to the host's speed {}, wall clock {:+.1} %, CPU time per frame {}",
+        percent(Some(judged)),
+        change * 100.0,
+        percent(cpu_change)
+    );
     Ok(())
 }
