@@ -335,8 +335,9 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
         );
     }
     md += "\nFingertip figures and the success rate are over the frames with the whole hand (five tips and \
-           the wrist) in view. Cases from `leaves-and-returns` down are the adverse conditions of issue 10; \
-           their goals (no panic or NaN — a failed run fails the suite —, acquisition within 5 frames of \
+           the wrist) in view. `stripes-hello` is the demo's motion through the colour stripes: simulated \
+           captures decoded into the depth the tracker reads (docs/RANGING.md). The cases from \
+           `leaves-and-returns` to `crossing-forearm` are the adverse conditions of issue 10; their goals (no panic or NaN — a failed run fails the suite —, acquisition within 5 frames of \
            the hand coming into view, key precision ≥ 0.95 over presses detected in view, no fingertips \
            while no hand is in view):\n\n\
            | case | in view / absent frames | acquisitions (frames to < 15 mm) | key precision in view | phantom frames | goals |\n\
