@@ -1,5 +1,7 @@
-//! Oracle experiment: a sequence tracked with the tracker's model at a given hand length against the
-//! model built from the generator's own bone lengths (synth.json's shape); mean fingertip error of each.
+//! Oracle experiment on a synthetic sequence: `oracle SEQ LENGTH` tracks it with the tracker's model
+//! at that hand length and prints the mean fit score and the fingertip errors (mean of five, then per
+//! finger); with `ORACLE_ALL=1` also with the generator's own bone lengths on that model's palm, and
+//! with the generator's whole shape (synth.json) — what the hand's length and shape are worth.
 use std::path::Path;
 
 use mlfm_kinematics::HandShape;
