@@ -80,4 +80,21 @@ impl HandModel {
         let skin = SkinModel::new(&kinematics, &ellipsoids)?;
         Ok(HandModel { kinematics, ellipsoids, skin })
     }
+
+    /// The same hand `factor` times the size: the shape's lengths, the ellipsoids and the skin's mesh
+    /// scaled about the rest pose's origin, the skinning weights kept. The skin's construction is in
+    /// proportion to the hand's breadth throughout (cell size, blend radii, weight falloff), so for a
+    /// model from [`HandModel::new`] this is the model `new` builds for the scaled shape, to rounding,
+    /// at a fraction of the cost (test `a_scaled_model_is_the_model_of_the_scaled_shape`).
+    pub fn scaled(&self, factor: f64) -> Result<HandModel, Error> {
+        let shape = self.kinematics.shape().scaled(factor)?;
+        let kinematics = HandKinematics::new(&shape)?;
+        let mut ellipsoids = self.ellipsoids.clone();
+        for e in &mut ellipsoids.ellipsoids {
+            e.center *= factor;
+            e.radii *= factor;
+        }
+        let skin = self.skin.scaled(&kinematics, factor);
+        Ok(HandModel { kinematics, ellipsoids, skin })
+    }
 }

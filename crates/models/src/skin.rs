@@ -117,6 +117,21 @@ impl SkinModel {
         Ok(SkinModel { rest_pose, rest_inverse, rest: mesh, influences })
     }
 
+    /// This skin `factor` times the size, for `kinematics` (the chain scaled by the same factor): the
+    /// rest mesh scaled about the origin, the same triangles and weights ([`crate::HandModel::scaled`]).
+    pub fn scaled(&self, kinematics: &HandKinematics, factor: f64) -> SkinModel {
+        let frames = kinematics.forward(&self.rest_pose);
+        let mut rest_inverse = [DAffine3::IDENTITY; SEGMENT_COUNT];
+        for s in Segment::ALL {
+            rest_inverse[s.index()] = frames.camera_from(s).inverse();
+        }
+        let rest = TriangleMesh {
+            vertices: self.rest.vertices.iter().map(|v| *v * factor).collect(),
+            triangles: self.rest.triangles.clone(),
+        };
+        SkinModel { rest_pose: self.rest_pose, rest_inverse, rest, influences: self.influences.clone() }
+    }
+
     /// The pose at which the mesh was generated (skinning it returns the rest mesh exactly).
     pub fn rest_pose(&self) -> HandPose {
         self.rest_pose
