@@ -22,8 +22,12 @@ type Produced = (Vec<u16>, Features, f64);
 pub struct TrackOptions {
     /// Which hand.
     pub side: Side,
-    /// Hand length (mm) of the tracker's model; `None` = the default 189 mm.
+    /// Hand length (mm, wrist crease to the middle fingertip) of the tracker's model; `None`:
+    /// estimated from the first frames ([`estimate_hand_length`]).
     pub hand_length_mm: Option<f64>,
+    /// Hand breadth (mm, across the knuckles) with a given length; `None`: in the default proportion
+    /// to it (84 / 189). Without a length it is not used.
+    pub hand_breadth_mm: Option<f64>,
     /// Write an overlay PNG every this many frames (0 = none).
     pub overlay_every: usize,
     /// Tracker settings.
@@ -43,6 +47,7 @@ impl Default for TrackOptions {
         TrackOptions {
             side: Side::Right,
             hand_length_mm: None,
+            hand_breadth_mm: None,
             overlay_every: 0,
             params: TrackerParams::default(),
             detector: DetectorParams::default(),
@@ -82,6 +87,9 @@ pub struct TrackSummary {
     pub keyboard_estimated: bool,
     /// The hand length the model was built with (given or estimated, mm).
     pub hand_length_mm: f64,
+    /// The hand breadth the model was built with (given, or in the default proportion to the length;
+    /// mm).
+    pub hand_breadth_mm: f64,
 }
 
 /// The median of a stream of positive durations in fixed memory: counts in logarithmic bins 0.5 %
@@ -294,7 +302,12 @@ pub fn track_sequence(
             estimate_hand_length(&frames, &seq.camera, options)?.0
         }
     };
-    let model = HandModel::new(&hand_shape(options.side, hand_length_mm)?)?;
+    let shape = match (options.hand_length_mm, options.hand_breadth_mm) {
+        (Some(length), Some(breadth)) => HandShape::from_dimensions(options.side, length, breadth)?,
+        _ => hand_shape(options.side, hand_length_mm)?,
+    };
+    let hand_breadth_mm = shape.hand_breadth_mm;
+    let model = HandModel::new(&shape)?;
     let mut tracker = Tracker::new(model, seq.camera, options.params.clone());
     let last = *seq.frames.last().unwrap_or(&0);
     let mut summary = TrackSummary { keyboard_estimated: seq.keyboard.is_none(), ..TrackSummary::default() };
@@ -465,6 +478,7 @@ pub fn track_sequence(
     }
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
+    summary.hand_breadth_mm = hand_breadth_mm;
     summary.mean_error_mm = error_sum / error_count.max(1) as f64;
     summary.median_ms = stages[4].median();
     summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]

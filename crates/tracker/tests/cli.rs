@@ -98,6 +98,19 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
             assert!(pose.unwrap_or(true), "{line}");
         }
     }
+    // a given length alone: the breadth in the default proportion; with a breadth, that breadth
+    let (_, stdout, _) = mlfm(&["track", s(&seq), "--out", s(&dir.join("o7")), "--hand-length", "189"]);
+    assert!(stdout.contains("hand 189 × 84 mm (length given, breadth in proportion)"), "{stdout}");
+    let breadth = format!("{:.1}", synth.shape.hand_breadth_mm);
+    let (ok, stdout, stderr) =
+        mlfm(&["track", s(&seq), "--out", s(&dir.join("o5")), "--hand-length", &length, "--hand-breadth", &breadth]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains(&format!("× {:.0} mm (given)", synth.shape.hand_breadth_mm)), "{stdout}");
+    fails_with(&["track", s(&seq), "--out", s(&dir.join("o6")), "--hand-breadth", "84"], &["--hand-length"]);
+    fails_with(
+        &["track", s(&seq), "--out", s(&dir.join("o6")), "--hand-length", "189", "--hand-breadth=-3"],
+        &["--hand-breadth", "-3"],
+    );
     // determinism: with --no-timings every output is byte-identical, whatever the thread count
     let quiet: Vec<PathBuf> = (3..=4).map(|k| dir.join(format!("o{k}"))).collect();
     for (out, threads) in quiet.iter().zip(["1", "2"]) {

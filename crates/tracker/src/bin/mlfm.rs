@@ -50,9 +50,13 @@ enum Command {
         /// Which hand.
         #[arg(long, default_value = "right")]
         hand: String,
-        /// Hand length in mm (wrist crease to middle fingertip); default 189.
+        /// Hand length in mm (wrist crease to middle fingertip); default: estimated from the first
+        /// frames.
         #[arg(long)]
         hand_length: Option<f64>,
+        /// Hand breadth in mm (across the knuckles), with --hand-length; default: 84/189 of the length.
+        #[arg(long)]
+        hand_breadth: Option<f64>,
         /// Write an overlay PNG every N frames (0: none).
         #[arg(long, default_value_t = 0)]
         overlay: usize,
@@ -166,11 +170,21 @@ fn run(cli: Cli) -> Result<()> {
         Command::Features { depth, camera, out, json, fill_dropouts_mm } => {
             features(&depth, &camera, out.as_deref(), json, fill_parameter(fill_dropouts_mm)?)
         }
-        Command::Track { seq, out, hand, hand_length, overlay, no_timings, threads, fill_dropouts_mm } => {
+        Command::Track {
+            seq,
+            out,
+            hand,
+            hand_length,
+            hand_breadth,
+            overlay,
+            no_timings,
+            threads,
+            fill_dropouts_mm,
+        } => {
             anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
             let mut options = TrackOptions { timings: !no_timings, threads, ..TrackOptions::default() };
             fill_parameter(fill_dropouts_mm)?.apply(&mut options.params.features.segment);
-            track(&seq, &out, &hand, hand_length, overlay, options)
+            track(&seq, &out, &hand, (hand_length, hand_breadth), overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::EvalFeatures { seq, list } => eval_features(&seq, list),
@@ -419,7 +433,7 @@ fn track(
     seq: &Path,
     out: &Path,
     hand: &str,
-    hand_length: Option<f64>,
+    (hand_length, hand_breadth): (Option<f64>, Option<f64>),
     overlay: usize,
     options: TrackOptions,
 ) -> Result<()> {
@@ -432,7 +446,17 @@ fn track(
     if let Some(l) = hand_length {
         anyhow::ensure!(l.is_finite() && (100.0..=300.0).contains(&l), "--hand-length must be 100..300 mm, got {l}");
     }
-    let options = TrackOptions { side, hand_length_mm: hand_length, overlay_every: overlay, ..options };
+    if let Some(b) = hand_breadth {
+        anyhow::ensure!(hand_length.is_some(), "--hand-breadth needs --hand-length (alone, both are estimated)");
+        anyhow::ensure!(b.is_finite() && (40.0..=150.0).contains(&b), "--hand-breadth must be 40..150 mm, got {b}");
+    }
+    let options = TrackOptions {
+        side,
+        hand_length_mm: hand_length,
+        hand_breadth_mm: hand_breadth,
+        overlay_every: overlay,
+        ..options
+    };
     let terminal = std::io::stderr().is_terminal();
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
@@ -468,9 +492,14 @@ fn track(
         if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
     );
     out!(
-        "hand length {:.0} mm ({})",
+        "hand {:.0} × {:.0} mm ({})",
         summary.hand_length_mm,
-        if hand_length.is_some() { "given" } else { "estimated from the first frames" }
+        summary.hand_breadth_mm,
+        match (hand_length, hand_breadth) {
+            (None, _) => "length estimated from the first frames, breadth in proportion",
+            (Some(_), None) => "length given, breadth in proportion",
+            (Some(_), Some(_)) => "given",
+        }
     );
     out!("typed: {:?} (word-corrected: {:?})", summary.text, summary.corrected_text);
     out!("wrote {}", out.display());
