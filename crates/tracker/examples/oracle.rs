@@ -46,7 +46,10 @@ fn main() -> anyhow::Result<()> {
     let gt = read_groundtruth(&Path::new(&dir).join("groundtruth.jsonl"))?;
     let synth: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(&dir).join("synth.json"))?)?;
     let truth: HandShape = serde_json::from_value(synth["shape"].clone())?;
-    let scaled = mlfm_tracker::pipeline::hand_shape(mlfm_kinematics::Side::Right, length)?;
+    let scaled = match std::env::var("ORACLE_BREADTH").ok().and_then(|s| s.parse::<f64>().ok()) {
+        Some(b) => HandShape::from_dimensions(mlfm_kinematics::Side::Right, length, b)?,
+        None => mlfm_tracker::pipeline::hand_shape(mlfm_kinematics::Side::Right, length)?,
+    };
     // the true bone lengths on the tracker's palm (bases and directions of the scaled model)
     let mut lengths_only = scaled;
     for (f, t) in lengths_only.fingers.iter_mut().zip(truth.fingers.iter()) {
