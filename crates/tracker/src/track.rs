@@ -79,6 +79,12 @@ pub struct TrackerParams {
     /// A tracked frame scoring this many times the stream's median of the last 15 frames (and above
     /// 2 mm) is suspicious: a re-initialisation competes with it.
     pub suspicious_ratio: f64,
+    /// `(ratio, frames)`: this many tracked frames in a row scoring more than `ratio` times the
+    /// stream's median (and above 1 mm) are suspicious too: a track that went wrong gradually, or
+    /// by less than `suspicious_ratio`, is tried against a restart before the median of the last 15
+    /// frames takes the worse scores for usual. The count starts again after each restart tried.
+    /// `frames` 0: off.
+    pub degraded: (f64, usize),
     /// The motion prediction adds this fraction of the last frame-to-frame change.
     pub velocity_damping: f64,
     /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
@@ -141,6 +147,7 @@ impl Default for TrackerParams {
             restart_depth_margin_mm: 1.0,
             velocity_damping: 0.5,
             suspicious_ratio: 2.5,
+            degraded: (1.5, 3),
             min_hand_pixels: 1500,
             whole_contour: false,
             backed_tips_only: true,
@@ -1082,6 +1089,33 @@ fn pair_fingertips(
         .collect()
 }
 
+/// Whether a tracked frame's score `error` is suspicious (a restart is to compete with the tracked
+/// pose): above [`TrackerParams::lost_error_mm`]; or, with at least five `recent` scores, above
+/// [`TrackerParams::suspicious_ratio`] times their median (and 2 mm); or the last of
+/// [`TrackerParams::degraded`]`.1` frames in a row above `degraded.0` times it (and 1 mm).
+/// `degraded_run` counts those frames; it starts again at a suspicious frame.
+fn is_suspicious(
+    error: f64,
+    recent: &std::collections::VecDeque<f64>,
+    degraded_run: &mut usize,
+    params: &TrackerParams,
+) -> bool {
+    let mut usual: Vec<f64> = recent.iter().copied().collect();
+    usual.sort_by(|a, b| a.total_cmp(b));
+    let known = usual.len() >= 5;
+    let typical = usual.get(usual.len() / 2).copied().unwrap_or(params.lost_error_mm);
+    let (degraded_ratio, degraded_frames) = params.degraded;
+    let degraded = known && error > (degraded_ratio * typical).max(1.0);
+    *degraded_run = if degraded { *degraded_run + 1 } else { 0 };
+    let suspicious = error > params.lost_error_mm
+        || (known && error > (params.suspicious_ratio * typical).max(2.0))
+        || (degraded_frames > 0 && *degraded_run >= degraded_frames);
+    if suspicious {
+        *degraded_run = 0;
+    }
+    suspicious
+}
+
 /// The per-stream tracker.
 pub struct Tracker {
     model: HandModel,
@@ -1096,6 +1130,7 @@ pub struct Tracker {
     frame_depth: Vec<u16>,
     previous_centroid: DVec3,
     recent_scores: std::collections::VecDeque<f64>,
+    degraded_run: usize,
     scale: [f64; DOF_COUNT],
     scg: Scg,
     adjacency: VertexRows,
@@ -1121,6 +1156,7 @@ impl Tracker {
             frame_depth: Vec::new(),
             previous_centroid: DVec3::ZERO,
             recent_scores: Default::default(),
+            degraded_run: 0,
             scale,
             scg: Scg::new(DOF_COUNT),
             adjacency,
@@ -1148,6 +1184,7 @@ impl Tracker {
         self.previous = None;
         self.before_previous = None;
         self.recent_scores.clear();
+        self.degraded_run = 0;
     }
 
     /// Tracks one depth frame (u16 mm, the camera's size).
@@ -1201,13 +1238,7 @@ impl Tracker {
                     let error = self.fit_score(&pose, &features);
                     self.refit_hidden_finger(&features, pose, error, &prediction, &mut ms)
                 };
-                // suspicious: above the loss threshold, or well above what this stream usually scores
-                let mut usual: Vec<f64> = self.recent_scores.iter().copied().collect();
-                usual.sort_by(|a, b| a.total_cmp(b));
-                let typical = usual.get(usual.len() / 2).copied().unwrap_or(self.params.lost_error_mm);
-                let suspicious = error > self.params.lost_error_mm
-                    || (usual.len() >= 5 && error > (self.params.suspicious_ratio * typical).max(2.0));
-                if suspicious {
+                if is_suspicious(error, &self.recent_scores, &mut self.degraded_run, &self.params) {
                     // the previous pose moved with the hand's centroid is one more start
                     let mut moved = prev;
                     moved.set_translation(prev.translation() + centroid(&features.samples) - self.previous_centroid);
@@ -1721,6 +1752,36 @@ mod tests {
         assert_eq!(o.normals.len(), scattered.len());
         assert!(o.normals.iter().zip(&scattered).all(|(a, b)| a == b));
         assert!(scattered.iter().all(|n| (n.length() - 1.0).abs() < 1e-9));
+    }
+
+    /// The suspicion rule: a jump well above the stream's usual score at once; a smaller rise only when
+    /// it lasts `degraded.1` frames, then counted again from the restart; nothing without five scores.
+    #[test]
+    fn a_lasting_rise_of_the_score_is_suspicious() {
+        let params = TrackerParams::default();
+        assert_eq!(params.degraded, (1.5, 3));
+        let recent: std::collections::VecDeque<f64> = [0.7, 0.72, 0.68, 0.75, 0.7, 0.71].into_iter().collect();
+        let mut run = 0;
+        let rule = |e: f64, run: &mut usize| is_suspicious(e, &recent, run, &params);
+        // within the usual: never
+        assert!((0..10).all(|_| !rule(0.9, &mut run)));
+        // a jump above 2.5× (and 2 mm): at once
+        assert!(rule(2.1, &mut run));
+        // 1.3 mm (1.8×): the third in a row, then three more after that restart
+        let seen: Vec<bool> = (0..6).map(|_| rule(1.3, &mut run)).collect();
+        assert_eq!(seen, [false, false, true, false, false, true]);
+        // a usual frame between breaks the run
+        let seen: Vec<bool> = [1.3, 1.3, 0.8, 1.3, 1.3].iter().map(|&e| rule(e, &mut run)).collect();
+        assert_eq!(seen, [false, false, false, false, false]);
+        // off
+        let off = TrackerParams { degraded: (1.5, 0), ..TrackerParams::default() };
+        let mut run = 0;
+        assert!((0..10).all(|_| !is_suspicious(1.3, &recent, &mut run, &off)));
+        // fewer than five scores: only the loss threshold
+        let short: std::collections::VecDeque<f64> = [0.7, 0.7].into_iter().collect();
+        let mut run = 0;
+        assert!((0..10).all(|_| !is_suspicious(5.0, &short, &mut run, &params)));
+        assert!(is_suspicious(params.lost_error_mm + 0.1, &short, &mut run, &params));
     }
 
     /// The multi-level objective's analytic gradient matches central differences (every term).
