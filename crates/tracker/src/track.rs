@@ -1500,8 +1500,8 @@ impl Tracker {
         (pose, trace)
     }
 
-    /// Candidate starts from the segmented hand alone (see the module documentation), each fitted; the
-    /// one of least data-to-model error wins.
+    /// Candidate starts from the segmented hand alone (see the module documentation) and the `extra`
+    /// ones, each fitted; the one of least data-to-model error wins.
     fn initialise_from(
         &mut self,
         features: &Features,
@@ -1509,16 +1509,20 @@ impl Tracker {
         ms: &mut [f64; 3],
     ) -> (HandPose, f64, [Vec<f64>; 3]) {
         let mut best: Option<(HandPose, f64, [Vec<f64>; 3])> = None;
-        let mut starts = self.initial_poses(features);
-        starts.extend_from_slice(extra);
-        for start in starts {
+        let starts = self.initial_poses(features);
+        let from_mask = starts.len();
+        for (k, start) in starts.into_iter().chain(extra.iter().copied()).enumerate() {
             let mut pose = start;
             let mut traces = Default::default();
-            // two passes: the first pairs fingertips with a wide gate (the start can be a few
-            // centimetres off), the second with the tracking gate from a pose already near
+            // two passes: the first pairs fingertips with a wide gate (a start from the mask can be a
+            // few centimetres off), the second with the tracking gate from a pose already near. An
+            // `extra` start (the previous pose moved with the hand) is near already: both passes use
+            // the tracking gate, since a wide one lets five contour tips labelled one finger off pull
+            // it away (docs/TRACKER.md)
             let gate = self.params.tip_gate_mm;
             for pass in 0..2 {
-                self.params.tip_gate_mm = if pass == 0 { 4.0 * gate } else { gate };
+                let wide = pass == 0 && k < from_mask;
+                self.params.tip_gate_mm = if wide { 4.0 * gate } else { gate };
                 let (p, t) = self.fit_levels(features, &pose, &pose, 0.1, ms);
                 pose = p[2];
                 traces = t;
