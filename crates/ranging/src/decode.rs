@@ -25,6 +25,9 @@
 //! 5. **Triangulation**: each edge through [`Rig::triangulate`] (distortion handled) to z-depth,
 //!    written at its pixel; pixels between two edges of one surface (depths within `max_step_mm`)
 //!    are interpolated with a lower confidence.
+//! 6. **Along the stripes**: short gaps left between decoded pixels down a stripe (a line whose runs
+//!    were misread) are interpolated from the pixels above and below on one surface, with the
+//!    lowest confidence ([`DecodeParams::fill_along_stripes`]).
 
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
@@ -49,6 +52,10 @@ pub struct DecodeParams {
     pub max_step_mm: f64,
     /// How runs get their stripe identities.
     pub identity: Identity,
+    /// `(pixels, mm)`: gaps of at most this many pixels without depth along the stripes (across the
+    /// lines) between two decoded pixels at most this far apart in depth are interpolated
+    /// (confidence [`FILLED_CONFIDENCE`]); 0 pixels: off.
+    pub fill_along_stripes: (usize, f64),
     /// Decode the rows on rayon's threads (the same output).
     pub parallel: bool,
 }
@@ -77,6 +84,7 @@ impl Default for DecodeParams {
             z_range: (150.0, 2000.0),
             max_step_mm: 15.0,
             identity: Identity::Windows,
+            fill_along_stripes: (6, 5.0),
             parallel: false,
         }
     }
@@ -87,7 +95,8 @@ impl Default for DecodeParams {
 pub struct Decoded {
     /// z-depth (mm), 0 where unknown.
     pub depth: Vec<f32>,
-    /// Confidence 0–1 (1 at a triangulated edge, 0.5 interpolated, 0 unknown).
+    /// Confidence 0–1: 1 at a triangulated edge, 0.5 interpolated between two edges, 0.4 extrapolated
+    /// beyond a surface's last edge, [`FILLED_CONFIDENCE`] (0.3) interpolated along a stripe, 0 unknown.
     pub confidence: Vec<f32>,
     /// Stripe index per pixel, -1 unknown.
     pub stripe: Vec<i32>,
@@ -638,8 +647,47 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
     }
     remove_row_streaks(&mut out, w, h, params.max_step_mm, params.parallel);
+    let (gap, step) = params.fill_along_stripes;
+    fill_along_stripes(&mut out, w, h, gap, step);
     out
 }
+
+/// Step 9: pixels left without depth between decoded ones along the stripes (across the lines:
+/// a line whose colour runs were misread, a run with no edge of its own) — at most `max_gap` of them
+/// between two decoded pixels less than `max_step` mm apart in depth — interpolated along the
+/// stripe (confidence 0.3). Rows in order, the last decoded row of each column kept; the fill writes
+/// only rows already passed, so what it reads is the decoded map.
+fn fill_along_stripes(out: &mut Decoded, w: usize, h: usize, max_gap: usize, max_step: f64) {
+    if max_gap == 0 || w == 0 {
+        return;
+    }
+    let mut last = vec![usize::MAX; w];
+    for y in 0..h {
+        for (x, last) in last.iter_mut().enumerate() {
+            let z = out.depth[y * w + x];
+            if z <= 0.0 {
+                continue;
+            }
+            let a = std::mem::replace(last, y);
+            if a == usize::MAX || y - a < 2 || y - a - 1 > max_gap {
+                continue;
+            }
+            let za = out.depth[a * w + x];
+            if f64::from((z - za).abs()) > max_step {
+                continue;
+            }
+            let span = (y - a) as f32;
+            for k in 1..y - a {
+                let i = (a + k) * w + x;
+                out.depth[i] = za + (z - za) * (k as f32 / span);
+                out.confidence[i] = FILLED_CONFIDENCE;
+            }
+        }
+    }
+}
+
+/// Confidence of a depth interpolated along the stripes ([`fill_along_stripes`]).
+pub const FILLED_CONFIDENCE: f32 = 0.3;
 
 /// [`Identity::MultiPassDp`]: stripe identities of a row's runs by ordered alignment to the pattern.
 fn multi_pass_dp(codes: &[u8], runs: &mut [Run]) {
@@ -991,4 +1039,45 @@ pub fn score(
         s.std_mm = (sum2 / n as f64 - s.mean_mm * s.mean_mm).max(0.0).sqrt();
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One column of a decoded map with the given depths (0: unknown), confidence 1 where known.
+    fn column(depths: &[f32]) -> Decoded {
+        Decoded {
+            depth: depths.to_vec(),
+            confidence: depths.iter().map(|z| if *z > 0.0 { 1.0 } else { 0.0 }).collect(),
+            stripe: vec![-1; depths.len()],
+        }
+    }
+
+    #[test]
+    fn gaps_along_a_stripe_are_interpolated_only_when_short_and_on_one_surface() {
+        // a gap of three between 500 and 504 mm: filled linearly, at the fill's confidence
+        let mut d = column(&[500.0, 0.0, 0.0, 0.0, 504.0]);
+        fill_along_stripes(&mut d, 1, 5, 6, 5.0);
+        assert_eq!(d.depth, vec![500.0, 501.0, 502.0, 503.0, 504.0]);
+        assert_eq!(d.confidence, vec![1.0, FILLED_CONFIDENCE, FILLED_CONFIDENCE, FILLED_CONFIDENCE, 1.0]);
+        // too long a gap, a step between two surfaces, a gap open at the end: left unknown
+        for (depths, gap) in [
+            (vec![500.0, 0.0, 0.0, 0.0, 504.0], 2),
+            (vec![500.0, 0.0, 0.0, 520.0, 0.0], 6),
+            (vec![0.0, 0.0, 500.0, 0.0, 0.0], 6),
+        ] {
+            let mut d = column(&depths);
+            fill_along_stripes(&mut d, 1, depths.len(), gap, 5.0);
+            assert_eq!(d.depth, depths);
+        }
+        // columns apart: each its own, read along the stripes (down the columns of a row-major map)
+        let mut d = Decoded {
+            depth: vec![500.0, 600.0, 0.0, 0.0, 502.0, 620.0],
+            confidence: vec![1.0, 1.0, 0.0, 0.0, 1.0, 1.0],
+            stripe: vec![-1; 6],
+        };
+        fill_along_stripes(&mut d, 2, 3, 6, 5.0);
+        assert_eq!(d.depth, vec![500.0, 600.0, 501.0, 0.0, 502.0, 620.0]);
+    }
 }

@@ -51,7 +51,7 @@ mod rig;
 mod simulate;
 
 pub use calibrate::{CrosstalkFit, calibrate_crosstalk};
-pub use decode::{DecodeParams, DecodeScore, Decoded, Identity, decode, depth_error, score};
+pub use decode::{DecodeParams, DecodeScore, Decoded, FILLED_CONFIDENCE, Identity, decode, depth_error, score};
 pub use device::Device;
 pub use error::Error;
 pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};
