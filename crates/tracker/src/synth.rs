@@ -710,6 +710,8 @@ impl Planner<'_> {
 
     /// A fist drifting slowly over the keys: every finger curled to its limits, the thumb over them.
     fn fist(&mut self, rest: &HandPose, frames: usize) {
+        /// Least height of the curling hand's skin over the desk (mm).
+        const FIST_CLEARANCE_MM: f64 = 10.0;
         let mut fist = *rest;
         for f in [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little] {
             let d = f.first_dof();
@@ -733,11 +735,12 @@ impl Planner<'_> {
             p.set_translation(rest.translation() + (base - rest.translation()) * along + drift);
             let mut p = self.tremor(&p, i);
             // fingers curling from the hover sweep their tips and knuckles down: the hand lifts so that
-            // no skin goes into the desk (it may rest on it)
+            // its skin stays `FIST_CLEARANCE_MM` over the desk (the truth has no press here, so no
+            // finger may touch: a tip brushing the desk is a contact a keyboard rightly reports)
             let skinned = self.hand.skin.skin(&self.hand.kinematics.forward(&p));
             let lowest = skinned.vertices.iter().map(|v| self.height(*v)).fold(f64::INFINITY, f64::min);
-            if lowest < 0.0 {
-                p.set_translation(p.translation() - self.up * lowest);
+            if lowest < FIST_CLEARANCE_MM {
+                p.set_translation(p.translation() - self.up * (lowest - FIST_CLEARANCE_MM));
             }
             self.poses.push(p);
         }
