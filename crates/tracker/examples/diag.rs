@@ -53,6 +53,11 @@ fn main() -> anyhow::Result<()> {
     println!("truth-pose tips (tracker model) {:?}", frames.fingertips.map(|p| p.z.round()));
     println!("gt tips {:?}", gt[frame].fingertips.map(|p| p.z.round()));
     println!("fitted tips {:?}", fit.fingertips.map(|t| t.map(|p| p.z.round())));
+    if let Some(tips) = fit.fingertips {
+        let err: Vec<f64> =
+            (0..5).map(|i| ((tips[i] - gt[frame].fingertips[i]).length() * 10.0).round() / 10.0).collect();
+        println!("fitted tip errors (3D, mm) {err:?}");
+    }
     let mean = samples.iter().map(|s| s.z).sum::<f64>() / samples.len() as f64;
     println!("samples mean z {mean:.1}; fitted pose {:?}", fit.pose.map(|p| p.0.map(|x| (x * 100.0).round() / 100.0)));
     println!("truth pose {:?}", truth.0.map(|x| (x * 100.0).round() / 100.0));
