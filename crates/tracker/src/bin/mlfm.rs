@@ -525,23 +525,33 @@ fn eval_features(seq: &Path, list: bool) -> Result<()> {
         }
     }
     let rates = e.found_rate_per_finger();
+    // a rate or an error over no extended tip is no number: said so, not printed as NaN
+    let percent = |r: f64| if r.is_finite() { format!("{:.1} %", 100.0 * r) } else { "none extended".to_string() };
+    let mm = |v: f64| if v.is_finite() { format!("{v:.2}") } else { "–".to_string() };
     out!("frames {}; per finger: tip visible, found; visible and extended, found", e.frames);
     for f in Finger::ALL {
         let i = f.index();
         out!(
-            "  {:<7} {:5} {:5}   {:5} {:5}  ({:.1} %)",
+            "  {:<7} {:5} {:5}   {:5} {:5}  ({})",
             f.name(),
             e.visible[i],
             e.visible_found[i],
             e.extended[i],
             e.extended_found[i],
-            100.0 * rates[i]
+            percent(rates[i])
         );
     }
     let [mean, median, p95] = e.error_stats();
     out!(
-        "extended tips found {:.1} %; 3D error mean {mean:.2} median {median:.2} p95 {p95:.2} mm; false tips {} ({:.1} per 100 frames) of {} detections; labels right {} of {}; extraction median {:.2} ms",
-        100.0 * e.found_rate(),
+        "{}; 3D error mean {} median {} p95 {} mm; false tips {} ({:.1} per 100 frames) of {} detections; labels right {} of {}; extraction median {:.2} ms",
+        if e.found_rate().is_finite() {
+            format!("extended tips found {:.1} %", 100.0 * e.found_rate())
+        } else {
+            "no extended tip in view".to_string()
+        },
+        mm(mean),
+        mm(median),
+        mm(p95),
         e.false_tips,
         e.false_per_100_frames(),
         e.detections,
