@@ -14,9 +14,10 @@
 //! 3. **Stripe identity by windows and votes**: every `window` consecutive segments whose colours form
 //!    a window of the pattern (unique by construction) vote for their stripe indices; a segment takes
 //!    the index most windows give it. A missing, occluded or misread stripe only spoils the windows
-//!    that contain it; the others still vote. Runs no window identifies (a finger narrower than a
-//!    window) take the index of the overlapping run of their colour in the row above or below, in a
-//!    pass down and a pass up (stripes run along columns). (In place of Zhang et al.'s multi-pass
+//!    that contain it; the others still vote. With [`DecodeParams::propagate_identities`], runs no
+//!    window identifies (a finger narrower than a window) take the index of the overlapping run of
+//!    their colour in the row above or below, in a pass down and a pass up (stripes run along
+//!    columns). (In place of Zhang et al.'s multi-pass
 //!    dynamic programming: the windows are unique, so a vote needs no search; consecutive runs must
 //!    be consecutive stripes for an edge, checked next.)
 //! 4. **Edges to sub-pixel**: between consecutive segments whose indices are consecutive stripes, the
@@ -56,6 +57,10 @@ pub struct DecodeParams {
     /// lines) between two decoded pixels at most this far apart in depth are interpolated
     /// (confidence [`FILLED_CONFIDENCE`]); 0 pixels: off.
     pub fill_along_stripes: (usize, f64),
+    /// A run no window identified takes the identity of the overlapping run of its colour in the
+    /// row above or below. Off by default since the fill along the stripes: half of the pixels it
+    /// added were more than 5 mm off (docs/RANGING.md).
+    pub propagate_identities: bool,
     /// Decode the rows on rayon's threads (the same output).
     pub parallel: bool,
 }
@@ -85,6 +90,7 @@ impl Default for DecodeParams {
             max_step_mm: 15.0,
             identity: Identity::Windows,
             fill_along_stripes: (6, 5.0),
+            propagate_identities: false,
             parallel: false,
         }
     }
@@ -485,8 +491,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         (0..h).map(|y| runs_of_row(y, &mut scratch)).collect()
     };
     // stripes run along columns: a run still unknown takes the index of the run of its colour that
-    // overlaps it in the row above, or below (down, then up)
-    for pass in 0..2 {
+    // overlaps it in the row above, or below (down, then up), when asked
+    let passes = if params.propagate_identities { 2 } else { 0 };
+    for pass in 0..passes {
         let order: Vec<usize> = if pass == 0 { (1..h).collect() } else { (0..h.saturating_sub(1)).rev().collect() };
         for y in order {
             let from = if pass == 0 { y - 1 } else { y + 1 };

@@ -222,14 +222,14 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     assert!(hand.coverage() >= 0.84 && hand.mean_mm.abs() <= 0.2 && hand.std_mm <= 1.0, "{hand:?}");
     assert!(hand.gross_fraction() <= 0.015, "{hand:?}");
     // Zhang et al.'s multi-pass dynamic programming instead of the window votes: more of the hand
-    // (88.9 % measured against 86.9 %), no more gross errors, the desk alike
+    // (88.5 % measured against 86.6 %), no more gross errors, the desk alike
     let params = DecodeParams { identity: mlfm_ranging::Identity::MultiPassDp, ..DecodeParams::default() };
     let dp = decode(&rig, &capture.rgb, &params).unwrap();
     let dp_hand = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
     let dp_desk = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
     println!("multi-pass DP: hand {dp_hand:?}\ndesk {dp_desk:?}");
     assert!(dp_hand.coverage() >= hand.coverage() + 0.01 && dp_hand.gross_fraction() <= 0.015, "{dp_hand:?}");
-    // without the fill along the stripes, less of the hand has depth (77.9 % measured), and what the
+    // without the fill along the stripes, less of the hand has depth (76.6 % measured), and what the
     // fill adds is no worse than the rest: the gross errors do not grow
     let unfilled = DecodeParams { fill_along_stripes: (0, 0.0), ..DecodeParams::default() };
     let raw = decode(&rig, &capture.rgb, &unfilled).unwrap();
@@ -237,6 +237,13 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     println!("without the fill: hand {raw_hand:?}");
     assert!(hand.coverage() >= raw_hand.coverage() + 0.05, "{raw_hand:?}");
     assert!(hand.gross_fraction() <= raw_hand.gross_fraction() + 0.001, "{raw_hand:?}");
+    // identities passed on from the row above or below: a few more pixels, but more of them wrong
+    // (86.9 % decoded and 1.06 % gross against 86.6 % and 0.89 % measured), so off by default
+    let propagated = DecodeParams { propagate_identities: true, ..DecodeParams::default() };
+    let prop = decode(&rig, &capture.rgb, &propagated).unwrap();
+    let prop_hand = score(&prop, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
+    println!("with identities propagated: hand {prop_hand:?}");
+    assert!(prop_hand.gross_fraction() > hand.gross_fraction() + 0.001, "{prop_hand:?}");
     assert!(dp_desk.coverage() >= 0.95 && dp_desk.gross_fraction() <= 0.005, "{dp_desk:?}");
 }
 
