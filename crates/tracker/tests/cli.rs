@@ -256,6 +256,12 @@ fn range_reports_bad_files() {
     fails_with(&["range", s(&capture), "--rig", s(&bad_rig), "--out", s(&out)], &["bad_rig.json", "fy"]);
     std::fs::write(&bad_rig, good_rig.replace(r#""fx": 60"#, r#""fx": NaN"#)).unwrap();
     fails_with(&["range", s(&capture), "--rig", s(&bad_rig), "--out", s(&out)], &["bad_rig.json", "JSON"]);
+    for bad in ["--min-confidence=1.5", "--min-confidence=-0.1", "--min-confidence=NaN"] {
+        fails_with(
+            &["range", s(&capture), "--rig", s(&rig), "--out", s(&out), bad],
+            &["--min-confidence", "within 0 and 1"],
+        );
+    }
     let blocker = dir.join("file");
     std::fs::write(&blocker, b"x").unwrap();
     let unwritable = blocker.join("depth.png");

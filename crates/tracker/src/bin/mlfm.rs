@@ -111,6 +111,12 @@ enum Command {
         /// docs/RANGING.md).
         #[arg(long, value_enum, default_value_t = IdentityArg::Windows)]
         identity: IdentityArg,
+        /// Write depth only where the decoder's confidence is at least this (0–1): 1 keeps the
+        /// triangulated stripe edges alone, 0.5 adds what lies between two edges, 0.4 what is
+        /// extrapolated beyond a surface's last edge, 0.3 (or 0, the default: everything) the gaps
+        /// filled along the stripes (docs/RANGING.md).
+        #[arg(long, default_value_t = 0.0)]
+        min_confidence: f32,
     },
     /// Calibrate a rig's colour crosstalk from a capture of its pattern on a plain matte surface (a
     /// wall, a sheet of paper filling much of the image; 8-bit RGB PNG or JPEG) and write the rig with
@@ -188,12 +194,16 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
         Command::EvalFeatures { seq, list } => eval_features(&seq, list),
-        Command::Range { capture, rig, out, identity } => {
+        Command::Range { capture, rig, out, identity, min_confidence } => {
             let identity = match identity {
                 IdentityArg::Windows => mlfm_ranging::Identity::Windows,
                 IdentityArg::MultiPassDp => mlfm_ranging::Identity::MultiPassDp,
             };
-            range(&capture, &rig, &out, &mlfm_ranging::DecodeParams { identity, parallel: true, ..Default::default() })
+            if !(0.0..=1.0).contains(&min_confidence) {
+                anyhow::bail!("--min-confidence must lie within 0 and 1, got {min_confidence}");
+            }
+            let params = mlfm_ranging::DecodeParams { identity, parallel: true, ..Default::default() };
+            range(&capture, &rig, &out, &params, min_confidence)
         }
         Command::CalibrateColors { capture, rig, out } => calibrate_colors(&capture, &rig, &out),
     }
@@ -589,13 +599,19 @@ fn eval(seq: &Path, dir: &Path) -> Result<()> {
 }
 
 /// `mlfm range`: one capture to one depth frame.
-fn range(capture: &Path, rig_path: &Path, out: &Path, params: &mlfm_ranging::DecodeParams) -> Result<()> {
+fn range(
+    capture: &Path,
+    rig_path: &Path,
+    out: &Path,
+    params: &mlfm_ranging::DecodeParams,
+    min_confidence: f32,
+) -> Result<()> {
     let rig = mlfm_ranging::Rig::read(rig_path)?;
     if capture.is_dir() {
-        return range_sequence(capture, &rig, rig_path, out, params);
+        return range_sequence(capture, &rig, rig_path, out, params, min_confidence);
     }
     let t = Instant::now();
-    let depth = decode_capture(capture, &rig, rig_path, params)?;
+    let depth = decode_capture(capture, &rig, rig_path, params, min_confidence)?;
     mlfm_tracker::sequence::write_depth_png(out, &depth, rig.camera.width, rig.camera.height)?;
     let known = depth.iter().filter(|z| **z > 0).count();
     out!(
@@ -661,11 +677,17 @@ fn decode_capture(
     rig: &mlfm_ranging::Rig,
     rig_path: &Path,
     params: &mlfm_ranging::DecodeParams,
+    min_confidence: f32,
 ) -> Result<Vec<u16>> {
     let pixels = read_capture(capture, rig)?;
     let decoded =
         mlfm_ranging::decode(rig, &pixels, params).map_err(|e| anyhow::anyhow!("{}: {e}", rig_path.display()))?;
-    Ok(decoded.depth.iter().map(|z| z.round().clamp(0.0, 65535.0) as u16).collect())
+    Ok(decoded
+        .depth
+        .iter()
+        .zip(&decoded.confidence)
+        .map(|(z, c)| if *c >= min_confidence { z.round().clamp(0.0, 65535.0) as u16 } else { 0 })
+        .collect())
 }
 
 /// `mlfm range SEQ --rig RIG --out OUT`: color/ → OUT/depth/ + OUT/camera.json. A frame that cannot
@@ -676,6 +698,7 @@ fn range_sequence(
     rig_path: &Path,
     out: &Path,
     params: &mlfm_ranging::DecodeParams,
+    min_confidence: f32,
 ) -> Result<()> {
     let color = seq.join("color");
     let entries =
@@ -722,7 +745,7 @@ fn range_sequence(
     let t = Instant::now();
     let (mut written, mut skipped) = (0usize, Vec::new());
     for (n, path) in &frames {
-        match decode_capture(path, rig, rig_path, params) {
+        match decode_capture(path, rig, rig_path, params, min_confidence) {
             Ok(depth) => {
                 let depth = match &source {
                     Some(source) => source.iter().map(|s| s.map_or(0, |s| depth[s])).collect(),
