@@ -1050,7 +1050,55 @@ pub fn score(
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
+
+    proptest! {
+        /// On any map the fill keeps every decoded pixel as it was, writes only pixels that had no
+        /// depth, and each value it writes lies between the two decoded depths above and below it in
+        /// its column, at most `max_gap` rows apart in between and at most `max_step` apart in depth.
+        #[test]
+        fn the_fill_only_interpolates_short_gaps_between_decoded_pixels(
+            w in 1usize..6,
+            h in 1usize..12,
+            seed in prop::collection::vec(prop_oneof![2 => Just(0.0f32), 3 => 400.0f32..420.0], 72),
+            max_gap in 0usize..5,
+            max_step in 0.0f64..15.0,
+        ) {
+            let depth: Vec<f32> = seed.iter().take(w * h).copied().chain(std::iter::repeat(0.0)).take(w * h).collect();
+            let mut d = Decoded {
+                depth: depth.clone(),
+                confidence: depth.iter().map(|z| if *z > 0.0 { 1.0 } else { 0.0 }).collect(),
+                stripe: vec![-1; w * h],
+            };
+            fill_along_stripes(&mut d, w, h, max_gap, max_step);
+            for x in 0..w {
+                for y in 0..h {
+                    let i = y * w + x;
+                    if depth[i] > 0.0 {
+                        prop_assert_eq!(d.depth[i], depth[i]);
+                        prop_assert_eq!(d.confidence[i], 1.0);
+                        continue;
+                    }
+                    if d.depth[i] == 0.0 {
+                        prop_assert_eq!(d.confidence[i], 0.0);
+                        continue;
+                    }
+                    prop_assert_eq!(d.confidence[i], FILLED_CONFIDENCE);
+                    let above = (0..y).rev().find(|&v| depth[v * w + x] > 0.0);
+                    let below = (y + 1..h).find(|&v| depth[v * w + x] > 0.0);
+                    let (Some(a), Some(b)) = (above, below) else {
+                        return Err(TestCaseError::fail(format!("filled ({x}, {y}) without decoded pixels on both sides")));
+                    };
+                    prop_assert!(b - a - 1 <= max_gap);
+                    let (za, zb) = (depth[a * w + x], depth[b * w + x]);
+                    prop_assert!(f64::from((za - zb).abs()) <= max_step);
+                    prop_assert!(d.depth[i] >= za.min(zb) - 1e-3 && d.depth[i] <= za.max(zb) + 1e-3);
+                }
+            }
+        }
+    }
 
     /// One column of a decoded map with the given depths (0: unknown), confidence 1 where known.
     fn column(depths: &[f32]) -> Decoded {
