@@ -662,8 +662,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
 /// Step 6 of the module documentation: pixels left without depth between decoded ones along the
 /// stripes (across the lines: a line whose colour runs were misread, a run with no edge of its own)
 /// — at most `max_gap` of them between two decoded pixels at most `max_step` mm apart in depth —
-/// interpolated along the stripe (confidence [`FILLED_CONFIDENCE`]). Rows in order, the last decoded row of each column kept; the fill writes
-/// only rows already passed, so what it reads is the decoded map.
+/// interpolated along the stripe (confidence [`FILLED_CONFIDENCE`]). Rows in order, the last decoded
+/// row of each column kept; the fill writes only rows already passed, so what it reads is the decoded
+/// map.
 fn fill_along_stripes(out: &mut Decoded, w: usize, h: usize, max_gap: usize, max_step: f64) {
     if max_gap == 0 || w == 0 {
         return;
