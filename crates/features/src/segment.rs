@@ -1062,13 +1062,24 @@ fn border_crossings(mask: &[u8], depth: &[u16], w: usize, h: usize, out: &mut Ve
     }
 }
 
-/// The 8-neighbours of pixel `i` that lie in a `w`×`h` image.
-fn neighbours_in(i: usize, w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
-    let (x, y) = ((i % w) as i64, (i / w) as i64);
-    NEIGHBOURS_8.into_iter().filter_map(move |(dx, dy)| {
-        let (qx, qy) = (x + dx, y + dy);
-        (qx >= 0 && qy >= 0 && qx < w as i64 && qy < h as i64).then_some((qx as usize, qy as usize))
-    })
+/// The 8-neighbours of pixel `i` that lie in a `w`×`h` image, as indices (the first `n` of the array).
+/// A pixel off the image's edge, the usual case, takes its eight without a test.
+#[inline]
+fn neighbours_in(i: usize, w: usize, h: usize) -> ([usize; 8], usize) {
+    let (x, y) = (i % w, i / w);
+    if x > 0 && y > 0 && x + 1 < w && y + 1 < h {
+        return ([i + 1, i + w + 1, i + w, i + w - 1, i - 1, i - w - 1, i - w, i - w + 1], 8);
+    }
+    let mut out = [0; 8];
+    let mut n = 0;
+    for (dx, dy) in NEIGHBOURS_8 {
+        let (qx, qy) = (x as i64 + dx, y as i64 + dy);
+        if qx >= 0 && qy >= 0 && qx < w as i64 && qy < h as i64 {
+            out[n] = qy as usize * w + qx as usize;
+            n += 1;
+        }
+    }
+    (out, n)
 }
 
 /// Removes from `mask` the pixels beyond `cut` that a fill from `crossing`'s border pixels reaches
@@ -1107,8 +1118,9 @@ fn remove_arm(
     removed.clear();
     while let Some((i, carried)) = stack.pop() {
         removed.push(i);
-        for (qx, qy) in neighbours_in(i as usize, w, h) {
-            let q = qy * w + qx;
+        let (near, n) = neighbours_in(i as usize, w, h);
+        for &q in &near[..n] {
+            let (qx, qy) = (q % w, q / w);
             if mask[q] != 1 || !beyond(qx, qy) {
                 continue;
             }
@@ -1202,9 +1214,9 @@ fn remove_arm(
     stack.clear();
     stack.extend(removed.iter().map(|&i| (i, 0)));
     while let Some((i, _)) = stack.pop() {
-        for (qx, qy) in neighbours_in(i as usize, w, h) {
-            let q = qy * w + qx;
-            if mask[q] == 1 && fits(qx, qy, depth[q]) {
+        let (near, n) = neighbours_in(i as usize, w, h);
+        for &q in &near[..n] {
+            if mask[q] == 1 && fits(q % w, q / w, depth[q]) {
                 mask[q] = REACHED;
                 stack.push((q as u32, 0));
                 removed.push(q as u32);
@@ -1223,15 +1235,20 @@ fn remove_arm(
     for _ in 0..2 {
         removed.clear();
         for y in y0..=y1 {
-            for x in x0..=x1 {
-                let i = y * w + x;
-                if mask[i] == 0 || !in_band(x, y) {
-                    continue;
+            // the row's runs of mask pixels, found sixteen bytes at a time (the box can span the image)
+            let row = &mask[y * w + x0..=y * w + x1];
+            let mut k = 0;
+            while let Some(start) = first_set(&row[k..]).map(|s| k + s) {
+                let end = first_clear(&row[start..]).map_or(row.len(), |e| start + e);
+                for x in x0 + start..x0 + end {
+                    let i = y * w + x;
+                    let (near, n) = neighbours_in(i, w, h);
+                    let empty = near[..n].iter().filter(|&&q| mask[q] == 0).count();
+                    if empty >= 3 && in_band(x, y) {
+                        removed.push(i as u32);
+                    }
                 }
-                let empty = neighbours_in(i, w, h).filter(|(qx, qy)| mask[qy * w + qx] == 0).count();
-                if empty >= 3 {
-                    removed.push(i as u32);
-                }
+                k = end;
             }
         }
         for &i in removed.iter() {
@@ -1671,13 +1688,26 @@ fn majority_3x3(
         let (above, here, below) = (slots[y % 3], slots[(y + 1) % 3], slots[(y + 2) % 3]);
         let depth_row = &depth[at(0, y)..at(0, y) + w];
         let row = &mut mask[at(0, y)..at(0, y) + w];
-        for (x, m) in row.iter_mut().enumerate() {
-            let set = sums[x] + sums[x + 1] + sums[x + 2] >= 5;
-            // a measured pixel outside the mask that would join two separate parts of it around it
-            // stays out: the seam of background between two fingers that touch in the image
-            // (dropouts, depth 0, are still filled: the sensor's own gaps)
-            let seam = || keep_seams && here[x] == 0 && depth_row[x] != 0 && connectivity_8(above, here, below, x) >= 2;
-            *m = u8::from(set && !seam());
+        // the vote alone first (no branch: this vectorises) ...
+        for ((m, s), (s1, s2)) in row.iter_mut().zip(&sums[..w]).zip(sums[1..=w].iter().zip(&sums[2..])) {
+            *m = u8::from(s + s1 + s2 >= 5);
+        }
+        // ... then, for the pixels it adds, the seams: a measured pixel outside the mask that would
+        // join two separate parts of it around it stays out, the seam of background between two
+        // fingers that touch in the image (dropouts, depth 0, are still filled: the sensor's own
+        // gaps). Sixteen pixels at a time skip where the vote added none.
+        if keep_seams {
+            for (k, (chunk, was)) in row.chunks_mut(16).zip(here.chunks(16)).enumerate() {
+                if chunk.iter().zip(was).fold(0u8, |a, (m, h)| a | (m & !h)) == 0 {
+                    continue;
+                }
+                for (j, (m, h)) in chunk.iter_mut().zip(was).enumerate() {
+                    let x = 16 * k + j;
+                    if *m != 0 && *h == 0 && depth_row[x] != 0 && connectivity_8(above, here, below, x) >= 2 {
+                        *m = 0;
+                    }
+                }
+            }
         }
         if row.iter().fold(0, |a, m| a | m) != 0 {
             let first = first_set(row).unwrap_or(0);
