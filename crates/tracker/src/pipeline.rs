@@ -161,8 +161,9 @@ pub fn estimate_hand_length(
     options: &TrackOptions,
 ) -> Result<(f64, Vec<(f64, f64)>)> {
     const FRAMES: usize = 4;
-    let mut tried: Vec<(f64, f64)> = Vec::new();
-    let mut score_of = |length: f64| -> Result<f64> {
+    // each length's score is its own tracker's over the same frames: the lengths of a rung are scored
+    // in parallel (rayon), the same numbers as one after another
+    let score_of = |length: f64| -> Result<f64> {
         let model = HandModel::new(&hand_shape(options.side, length)?)?;
         let mut tracker = Tracker::new(model, *camera, options.params.clone());
         let (mut total, mut used) = (0.0, 0);
@@ -175,14 +176,17 @@ pub fn estimate_hand_length(
                 break;
             }
         }
-        let score = if used == 0 { f64::INFINITY } else { total / used as f64 };
-        tried.push((length, score));
-        Ok(score)
+        Ok(if used == 0 { f64::INFINITY } else { total / used as f64 })
     };
+    let score_all = |lengths: &[f64]| -> Result<Vec<(f64, f64)>> {
+        use rayon::prelude::*;
+        lengths.par_iter().map(|&l| score_of(l).map(|s| (l, s))).collect()
+    };
+    let mut tried: Vec<(f64, f64)> = Vec::new();
     let mut best = (189.0, f64::INFINITY);
-    for factor in [0.85, 0.925, 1.0, 1.075, 1.15] {
-        let l = 189.0 * factor;
-        let s = score_of(l)?;
+    let ladder = [0.85, 0.925, 1.0, 1.075, 1.15].map(|factor| 189.0 * factor);
+    for (l, s) in score_all(&ladder)? {
+        tried.push((l, s));
         if s < best.1 {
             best = (l, s);
         }
@@ -190,9 +194,8 @@ pub fn estimate_hand_length(
     if best.1.is_finite() {
         for step in [0.035, 0.0175] {
             let centre = best.0;
-            for factor in [-step, step] {
-                let l = centre * (1.0 + factor);
-                let s = score_of(l)?;
+            for (l, s) in score_all(&[centre * (1.0 - step), centre * (1.0 + step)])? {
+                tried.push((l, s));
                 if s < best.1 {
                     best = (l, s);
                 }
