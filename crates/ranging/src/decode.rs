@@ -585,14 +585,14 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             if r.index.is_none() {
                 continue;
             }
-            // the edges at this run's left end (start − 1 ≤ x < mid) and right end (mid ≤ x ≤ end): with
-            // runs of two pixels or more, only the edges with the runs before and after can be there
+            // the edge with the run before is this run's left end, the one with the run after its
+            // right end (each on its side of the run's middle): an edge can lie a pixel or two past
+            // the run, where a blurred mix of the two colours separates them
             let mid = 0.5 * (r.start + r.end) as f64;
-            let (start, end) = (r.start as f64 - 1.0, r.end as f64);
             let before = k.checked_sub(1).map_or(u32::MAX, |j| pair_edges[j]);
-            let candidates = [before, pair_edges[k]].map(|e| (e != u32::MAX).then_some(e as usize));
-            let left = candidates.iter().flatten().copied().find(|e| (start..mid).contains(&edges[*e].0));
-            let right = candidates.iter().rev().flatten().copied().find(|e| (mid..=end).contains(&edges[*e].0));
+            let [left, right] = [before, pair_edges[k]].map(|e| (e != u32::MAX).then_some(e as usize));
+            let left = left.filter(|e| edges[*e].0 < mid);
+            let right = right.filter(|e| edges[*e].0 >= mid);
             let slope = |k: usize, towards: isize| {
                 let j = k as isize - towards;
                 if j >= 0 && (j as usize) < edges.len() {
@@ -606,8 +606,10 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             };
             let mut fill = |from: (f64, f64), s: f64, xs: std::ops::Range<usize>| {
                 for x in xs {
-                    if confidence_row[x] == 0.0 {
-                        depth_row[x] = (from.1 + s * (x as f64 - from.0)) as f32;
+                    // (a steep slope carried over a few pixels can leave the depth range: no depth)
+                    let z = from.1 + s * (x as f64 - from.0);
+                    if confidence_row[x] == 0.0 && z >= params.z_range.0 && z <= params.z_range.1 {
+                        depth_row[x] = z as f32;
                         confidence_row[x] = 0.4;
                     }
                 }
