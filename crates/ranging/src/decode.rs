@@ -580,6 +580,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
         // beyond the last edge of a surface, over the rest of that run (a hand's outline, a shadow's):
         // extrapolate along the slope of the last two edges of the surface (flat after a single one)
+        // and the bend of the last three
         let same_surface = |a: (f64, f64), b: (f64, f64)| (a.1 - b.1).abs() <= params.max_step_mm && b.0 - a.0 <= 12.0;
         for (k, r) in runs.iter().enumerate() {
             if r.index.is_none() {
@@ -604,10 +605,31 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
                 }
                 0.0
             };
-            let mut fill = |from: (f64, f64), s: f64, xs: std::ops::Range<usize>| {
+            // the bend of the last three edges of the surface: Newton's second divided difference,
+            // with the abscissa of the second-last edge (none with fewer than three): a straight
+            // extrapolation to an outline stays in front of a surface curving away from the camera
+            // (a bend held to one sign was biased on a plane; both signs are not)
+            let bend = |k: usize, towards: isize| -> (f64, f64) {
+                let (j1, j2) = (k as isize - towards, k as isize - 2 * towards);
+                let at = |j: isize| (j >= 0 && (j as usize) < edges.len()).then(|| edges[j as usize]);
+                let (Some(e1), Some(e2)) = (at(j1), at(j2)) else { return (0.0, 0.0) };
+                let e0 = edges[k];
+                let one_surface = |a: (f64, f64), b: (f64, f64)| {
+                    let (a, b) = if a.0 < b.0 { (a, b) } else { (b, a) };
+                    same_surface(a, b)
+                };
+                if !one_surface(e0, e1) || !one_surface(e1, e2) {
+                    return (0.0, 0.0);
+                }
+                let f01 = (e1.1 - e0.1) / (e1.0 - e0.0);
+                let f12 = (e2.1 - e1.1) / (e2.0 - e1.0);
+                let c = (f12 - f01) / (e2.0 - e0.0);
+                if c.is_finite() { (c, e1.0) } else { (0.0, 0.0) }
+            };
+            let mut fill = |from: (f64, f64), s: f64, (c, x1): (f64, f64), xs: std::ops::Range<usize>| {
                 for x in xs {
                     // (a steep slope carried over a few pixels can leave the depth range: no depth)
-                    let z = from.1 + s * (x as f64 - from.0);
+                    let z = from.1 + s * (x as f64 - from.0) + c * (x as f64 - from.0) * (x as f64 - x1);
                     if confidence_row[x] == 0.0 && z >= params.z_range.0 && z <= params.z_range.1 {
                         depth_row[x] = z as f32;
                         confidence_row[x] = 0.4;
@@ -616,9 +638,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             };
             match (left, right) {
                 // only a left edge: the run runs on to its end
-                (Some(k), None) => fill(edges[k], slope(k, 1), (round_up_half(edges[k].0) + 1)..r.end),
+                (Some(k), None) => fill(edges[k], slope(k, 1), bend(k, 1), (round_up_half(edges[k].0) + 1)..r.end),
                 // only a right edge: from the run's start
-                (None, Some(k)) => fill(edges[k], slope(k, -1), r.start..round_up_half(edges[k].0).min(w)),
+                (None, Some(k)) => fill(edges[k], slope(k, -1), bend(k, -1), r.start..round_up_half(edges[k].0).min(w)),
                 _ => {}
             }
         }

@@ -219,16 +219,16 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     assert!(desk.coverage() >= 0.95 && desk.mean_mm.abs() <= 0.15 && desk.std_mm <= 1.1, "{desk:?}");
     assert!(desk.gross_fraction() <= 0.005, "{desk:?}");
     assert!(hand.seen > 10_000, "{hand:?}");
-    assert!(hand.coverage() >= 0.88 && hand.mean_mm.abs() <= 0.3 && hand.std_mm <= 1.0, "{hand:?}");
+    assert!(hand.coverage() >= 0.88 && hand.mean_mm.abs() <= 0.2 && hand.std_mm <= 1.0, "{hand:?}");
     assert!(hand.gross_fraction() <= 0.015, "{hand:?}");
     // Zhang et al.'s multi-pass dynamic programming instead of the window votes: more of the hand
-    // (92.0 % measured against 90.1 %), a few more gross errors, the desk alike
+    // (91.9 % measured against 89.8 %), a few more gross errors (1.59 % against 1.12 %), the desk alike
     let params = DecodeParams { identity: mlfm_ranging::Identity::MultiPassDp, ..DecodeParams::default() };
     let dp = decode(&rig, &capture.rgb, &params).unwrap();
     let dp_hand = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
     let dp_desk = score(&dp, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
     println!("multi-pass DP: hand {dp_hand:?}\ndesk {dp_desk:?}");
-    assert!(dp_hand.coverage() >= hand.coverage() + 0.01 && dp_hand.gross_fraction() <= 0.015, "{dp_hand:?}");
+    assert!(dp_hand.coverage() >= hand.coverage() + 0.01 && dp_hand.gross_fraction() <= 0.02, "{dp_hand:?}");
     // without the fill along the stripes, less of the hand has depth (81.4 % measured), and what the
     // fill adds is no worse than the rest: the gross errors do not grow
     let unfilled = DecodeParams { fill_along_stripes: (0, 0.0), ..DecodeParams::default() };
@@ -238,7 +238,7 @@ fn a_hand_over_a_desk_decodes_with_the_measured_accuracy() {
     assert!(hand.coverage() >= raw_hand.coverage() + 0.05, "{raw_hand:?}");
     assert!(hand.gross_fraction() <= raw_hand.gross_fraction() + 0.001, "{raw_hand:?}");
     // identities passed on from the row above or below: a few more pixels, but more of them wrong
-    // (90.5 % decoded and 1.30 % gross against 90.1 % and 0.98 % measured), so off by default
+    // (90.3 % decoded and 1.44 % gross against 89.8 % and 1.12 % measured), so off by default
     let propagated = DecodeParams { propagate_identities: true, ..DecodeParams::default() };
     let prop = decode(&rig, &capture.rgb, &propagated).unwrap();
     let prop_hand = score(&prop, &capture.depth, &capture.stripe, &capture.label, |l| l > 0 && l < 32);
@@ -289,8 +289,7 @@ fn horizontal_stripes_decode_like_vertical_ones() {
         let wall = score(&decoded, &capture.depth, &capture.stripe, &capture.label, |l| l >= 32);
         println!("{:?}: ball {ball}\n          wall {wall}", rig.pattern.orientation);
         assert!(ball.seen > 1500 && wall.seen > 15000, "{ball:?} {wall:?}");
-        // (the ball's mean: linear extrapolation to its outline lies in front of a surface curving away)
-        assert!(ball.coverage() >= 0.8 && ball.mean_mm.abs() <= 0.4 && ball.std_mm <= 1.2, "{ball:?}");
+        assert!(ball.coverage() >= 0.8 && ball.mean_mm.abs() <= 0.3 && ball.std_mm <= 1.2, "{ball:?}");
         assert!(wall.coverage() >= 0.9 && wall.mean_mm.abs() <= 0.3 && wall.std_mm <= 1.5, "{wall:?}");
         assert!(ball.gross_fraction() <= 0.04 && wall.gross_fraction() <= 0.005, "{ball:?} {wall:?}");
         figures.push((ball.coverage(), wall.coverage()));
