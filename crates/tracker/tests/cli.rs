@@ -324,6 +324,7 @@ fn demo_and_track_report_unwritable_folders() {
     let blocker = dir.join("file");
     std::fs::write(&blocker, b"x").unwrap();
     fails_with(&["demo", "--out", s(&blocker.join("demo"))], &["file/demo", "cannot create"]);
+    fails_with(&["demo", "--out", s(&dir.join("d")), "--ranging", "laser"], &["--ranging"]);
     fails_with(&["track", s(&dir.join("nothing")), "--out", s(&dir.join("o"))], &["nothing", "not a sequence folder"]);
     fails_with(&["track", s(&dir), "--out", s(&dir.join("o")), "--hand-length", "NaN"], &["--hand-length"]);
     fails_with(&["track", s(&dir), "--out", s(&dir.join("o")), "--hand", "both"], &["--hand"]);

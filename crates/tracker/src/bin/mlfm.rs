@@ -39,6 +39,11 @@ enum Command {
         /// Where to write the demo's pictures.
         #[arg(long, default_value = "mlfm-demo")]
         out: PathBuf,
+        /// Where the depth comes from: `direct`, the rendered depth through a sensor noise model, or
+        /// `stripes`, the paper's sensing path — every frame a simulated colour-stripe capture decoded
+        /// by mlfm-ranging (about a minute on two cores; docs/RANGING.md).
+        #[arg(long, default_value = "direct")]
+        ranging: String,
     },
     /// Track a depth sequence (shared sequence format) and detect key presses.
     Track {
@@ -152,6 +157,13 @@ enum Command {
     },
 }
 
+/// `mlfm demo --ranging`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum DemoRanging {
+    Direct,
+    Stripes,
+}
+
 /// `mlfm range --identity`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum IdentityArg {
@@ -172,7 +184,14 @@ fn main() -> std::process::ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Demo { out } => demo(&out),
+        Command::Demo { out, ranging } => {
+            let ranging = match ranging.as_str() {
+                "direct" => DemoRanging::Direct,
+                "stripes" => DemoRanging::Stripes,
+                other => anyhow::bail!("--ranging must be direct or stripes, got {other:?}"),
+            };
+            demo(&out, ranging)
+        }
         Command::Features { depth, camera, out, json, fill_dropouts_mm } => {
             features(&depth, &camera, out.as_deref(), json, fill_parameter(fill_dropouts_mm)?)
         }
@@ -211,20 +230,58 @@ fn run(cli: Cli) -> Result<()> {
 
 /// `mlfm demo`: a short synthetic typing sequence made in memory, through the tracker and the key
 /// detector, with honest figures against the generator's truth.
-fn demo(out: &Path) -> Result<()> {
+fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
     use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, typed_text};
     use mlfm_tracker::synth::{Synth, SynthParams};
     use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     out!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
-    out!("\"hello\" over a desk; depth through a sensor noise model (not through the colour stripes yet: the");
-    out!("decoder still loses most finger pixels, docs/RANGING.md). Per frame: features -> skeletal, ellipsoid,");
-    out!("polygon levels -> key detection. The tracker sees only the depth, the intrinsics and the keyboard.");
+    match ranging {
+        DemoRanging::Direct => {
+            out!("\"hello\" over a desk; depth through a sensor noise model (`--ranging stripes`: through the");
+            out!("colour stripes instead, the paper's sensor, docs/RANGING.md). Per frame: features -> skeletal,");
+        }
+        DemoRanging::Stripes => {
+            out!("\"hello\" over a desk; every frame a simulated colour-stripe capture (projector 120 mm beside the");
+            out!(
+                "camera), decoded into depth by mlfm-ranging from the image and the rig alone. Per frame: features -> skeletal,"
+            );
+        }
+    }
+    out!(
+        "ellipsoid, polygon levels -> key detection. The tracker sees only the depth, the intrinsics and the keyboard."
+    );
     let params = SynthParams { text: "hello".into(), seed: 7, ..SynthParams::default() };
     let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
-    let mut clean = mlfm_models::DepthImage::default();
+    // the depth frames, and with the stripes the capture of the frame shown
+    let show = synth.len() / 2;
+    let (frames, shown_capture): (Vec<Vec<u16>>, Option<Vec<[u8; 3]>>) = match ranging {
+        DemoRanging::Direct => {
+            let mut clean = mlfm_models::DepthImage::default();
+            ((0..synth.len()).map(|i| synth.render_frame(i, &mut clean)).collect(), None)
+        }
+        DemoRanging::Stripes => {
+            use rayon::prelude::*;
+            let rig = synth.rig().map_err(anyhow::Error::msg)?;
+            let t = Instant::now();
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            let captures: Vec<(Vec<[u8; 3]>, Vec<u16>)> = (0..synth.len())
+                .into_par_iter()
+                .map(|i| {
+                    let c = synth.capture_frame(i, &rig);
+                    let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    eprint!("\rcapture and decode {n}/{}", synth.len());
+                    c
+                })
+                .collect();
+            eprintln!();
+            out!("{} captures simulated and decoded in {:.1} s", synth.len(), t.elapsed().as_secs_f64());
+            let shown = captures.get(show).map(|c| c.0.clone());
+            (captures.into_iter().map(|c| c.1).collect(), shown)
+        }
+    };
     // the hand's size from its first frames, as `mlfm track` does
-    let first: Vec<Vec<u16>> = (0..8.min(synth.len())).map(|i| synth.render_frame(i, &mut clean)).collect();
+    let first: Vec<Vec<u16>> = frames.iter().take(8).cloned().collect();
     let t = Instant::now();
     let options = mlfm_tracker::pipeline::TrackOptions::default();
     let (length, _) = mlfm_tracker::pipeline::estimate_hand_length(&first, &synth.camera, &options)?;
@@ -240,9 +297,8 @@ fn demo(out: &Path) -> Result<()> {
     let mut presses = Vec::new();
     let mut poses = Vec::new();
     let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
-    let show = synth.len() / 2;
-    for i in 0..synth.len() {
-        let depth = synth.render_frame(i, &mut clean);
+    for (i, depth) in frames.iter().enumerate() {
+        let depth = depth.clone();
         let fit = tracker.track(&depth)?;
         ms.push(fit.ms[4].1);
         for (k, (_, v)) in fit.ms.iter().enumerate() {
@@ -264,6 +320,12 @@ fn demo(out: &Path) -> Result<()> {
             let overlay = mlfm_tracker::pipeline::draw_overlay(&depth, &synth.camera, tracker.model(), &fit);
             let path = out.join("overlay.png");
             overlay.save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
+            if let Some(rgb) = &shown_capture {
+                let (w, h) = (synth.camera.width as u32, synth.camera.height as u32);
+                let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(rgb[(y * w + x) as usize]));
+                let path = out.join("color.png");
+                img.save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
+            }
         }
         eprint!("\rframe {}/{}", i + 1, synth.len());
     }
@@ -310,10 +372,15 @@ fn demo(out: &Path) -> Result<()> {
             .with_context(|| format!("{}: cannot write", path.display()))?;
     }
     out!(
-        "wrote {}, {} and {}",
+        "wrote {}, {} and {}{}",
         out.join("depth.png").display(),
         out.join("overlay.png").display(),
-        out.join("keyboard.png").display()
+        out.join("keyboard.png").display(),
+        if shown_capture.is_some() {
+            format!(" (the capture: {})", out.join("color.png").display())
+        } else {
+            String::new()
+        }
     );
     let num = |x: f64| if x.is_finite() { format!("{x:.3}") } else { "null".into() };
     out!(
