@@ -298,8 +298,7 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
     let mut poses = Vec::new();
     let mut stages: Vec<Vec<f64>> = vec![Vec::new(); 5];
     for (i, depth) in frames.iter().enumerate() {
-        let depth = depth.clone();
-        let fit = tracker.track(&depth)?;
+        let fit = tracker.track(depth)?;
         ms.push(fit.ms[4].1);
         for (k, (_, v)) in fit.ms.iter().enumerate() {
             stages[k].push(*v);
@@ -316,8 +315,8 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
         }
         if i == show {
             let png = out.join("depth.png");
-            mlfm_tracker::sequence::write_depth_png(&png, &depth, synth.camera.width, synth.camera.height)?;
-            let overlay = mlfm_tracker::pipeline::draw_overlay(&depth, &synth.camera, tracker.model(), &fit);
+            mlfm_tracker::sequence::write_depth_png(&png, depth, synth.camera.width, synth.camera.height)?;
+            let overlay = mlfm_tracker::pipeline::draw_overlay(depth, &synth.camera, tracker.model(), &fit);
             let path = out.join("overlay.png");
             overlay.save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
             if let Some(rgb) = &shown_capture {
