@@ -52,7 +52,7 @@ pub use export::{ellipsoid_mesh, write_obj, write_ply};
 pub use implicit::TriangleMesh;
 pub use mlfm_kinematics::PinholeCamera;
 pub use query::{SkinQuery, SurfaceHit};
-pub use render::{DepthImage, Hit, PLANE_LABEL, Plane, Scene, render, render_into};
+pub use render::{DepthImage, Hit, PLANE_LABEL, Plane, Scene, SceneBounds, ray_meets_box, render, render_into};
 pub use silhouette::{Projection, SilhouetteParams, SilhouettePoint, visible_silhouette_into};
 pub use skin::{
     Influences, JOINT_BLEND_OF_BREADTH, MAX_INFLUENCES, PALM_BLEND_OF_BREADTH, SkinModel, SkinnedMesh, TARGET_VERTICES,

@@ -80,31 +80,130 @@ impl Scene {
         let mut limit = best.map_or(t_max, |h| h.t);
         if let Some(ellipsoids) = &self.ellipsoids {
             for e in &ellipsoids.items {
-                if let Some(t) = e.ray_hit(origin, dir, 1e-9, limit) {
-                    limit = t;
-                    // the normal: the unit sphere's, mapped by the inverse transpose
-                    let s = e.unit_from_camera.transform_point3(origin + dir * t);
-                    let n = (e.unit_from_camera.matrix3.transpose() * s).normalize_or_zero();
-                    let n = if n.dot(dir) > 0.0 { -n } else { n };
-                    best = Some(Hit { t, label: 1 + e.spec.segment.index() as u8, normal: n });
+                if let Some(hit) = ellipsoid_hit(e, origin, dir, limit) {
+                    limit = hit.t;
+                    best = Some(hit);
                 }
             }
         }
-        if let Some((mesh, labels)) = &self.mesh {
-            let ray = Ray::new(origin.as_vec3(), dir.as_vec3());
-            let max = if limit.is_finite() { limit as f32 } else { f32::MAX };
-            if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, max, true) {
-                let t = hit.time_of_impact as f64;
-                if t > 1e-6 && t < limit {
-                    let tri = hit.feature.unwrap_face() as usize;
-                    let n = hit.normal.as_dvec3().normalize_or_zero();
-                    let n = if n.dot(dir) > 0.0 { -n } else { n };
-                    best =
-                        Some(Hit { t, label: labels.get(tri % labels.len().max(1)).copied().unwrap_or(1), normal: n });
-                }
-            }
+        if let Some(mesh) = &self.mesh
+            && let Some(hit) = mesh_hit(mesh, origin, dir, limit)
+        {
+            best = Some(hit);
         }
         best
+    }
+}
+
+/// Axis-aligned boxes around a [`Scene`]'s objects (camera frame, mm), to reject the rays that miss
+/// them before the exact tests: [`Scene::bounds`], [`Scene::cast_bounded`]. Most rays of a capture
+/// meet only the desk.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SceneBounds {
+    /// The mesh's box (padded for its f32 vertices).
+    pub mesh: Option<(DVec3, DVec3)>,
+    /// Each ellipsoid's box, in the order of [`Scene::ellipsoids`].
+    pub ellipsoids: Vec<(DVec3, DVec3)>,
+}
+
+/// Whether the ray `origin + t·dir` meets the box `lo..hi` for some `t` in (0, `t_max`) (slab test;
+/// a ray parallel to a slab meets it when its origin lies inside).
+pub fn ray_meets_box(origin: DVec3, dir: DVec3, t_max: f64, (lo, hi): (DVec3, DVec3)) -> bool {
+    let (mut t0, mut t1) = (0.0f64, t_max);
+    for axis in 0..3 {
+        let (o, d, l, h) = (origin[axis], dir[axis], lo[axis], hi[axis]);
+        if d == 0.0 {
+            if o < l || o > h {
+                return false;
+            }
+            continue;
+        }
+        let (a, b) = ((l - o) / d, (h - o) / d);
+        let (near, far) = if a < b { (a, b) } else { (b, a) };
+        t0 = t0.max(near);
+        t1 = t1.min(far);
+        if t0 > t1 {
+            return false;
+        }
+    }
+    true
+}
+
+impl Scene {
+    /// The boxes of the scene's mesh and ellipsoids (see [`Scene::cast_bounded`]).
+    pub fn bounds(&self) -> SceneBounds {
+        let mesh = self.mesh.as_ref().map(|(mesh, _)| {
+            let aabb = mesh.local_aabb();
+            let (lo, hi) = (aabb.mins.as_dvec3(), aabb.maxs.as_dvec3());
+            // parry casts in f32: a margin well past its rounding at these distances
+            let pad = DVec3::splat(1e-3 + 1e-5 * lo.abs().max(hi.abs()).max_element());
+            (lo - pad, hi + pad)
+        });
+        let ellipsoids = self
+            .ellipsoids
+            .iter()
+            .flat_map(|e| &e.items)
+            .map(|e| {
+                // the unit sphere mapped by A reaches |row i of A| along axis i from its centre
+                let m = e.camera_from_unit.matrix3.transpose();
+                let c = e.camera_from_unit.translation;
+                let half = DVec3::new(m.x_axis.length(), m.y_axis.length(), m.z_axis.length());
+                let pad = DVec3::splat(1e-6 * (1.0 + c.abs().max_element() + half.max_element()));
+                (c - half - pad, c + half + pad)
+            })
+            .collect();
+        SceneBounds { mesh, ellipsoids }
+    }
+
+    /// [`Scene::cast`], testing an object only when the ray meets its box in `bounds` (which must be
+    /// this scene's [`Scene::bounds`]): the same hit, faster when most rays miss the objects.
+    pub fn cast_bounded(&self, bounds: &SceneBounds, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
+        let mut best = self.cast_planes(origin, dir, t_max);
+        let mut limit = best.map_or(t_max, |h| h.t);
+        if let Some(ellipsoids) = &self.ellipsoids {
+            for (e, b) in ellipsoids.items.iter().zip(&bounds.ellipsoids) {
+                if !ray_meets_box(origin, dir, limit, *b) {
+                    continue;
+                }
+                if let Some(hit) = ellipsoid_hit(e, origin, dir, limit) {
+                    limit = hit.t;
+                    best = Some(hit);
+                }
+            }
+        }
+        if let Some(mesh) = &self.mesh
+            && bounds.mesh.is_none_or(|b| ray_meets_box(origin, dir, limit, b))
+            && let Some(hit) = mesh_hit(mesh, origin, dir, limit)
+        {
+            best = Some(hit);
+        }
+        best
+    }
+}
+
+/// The hit of a ray with one ellipsoid before `limit`.
+fn ellipsoid_hit(e: &crate::PosedEllipsoid, origin: DVec3, dir: DVec3, limit: f64) -> Option<Hit> {
+    let t = e.ray_hit(origin, dir, 1e-9, limit)?;
+    // the normal: the unit sphere's, mapped by the inverse transpose
+    let s = e.unit_from_camera.transform_point3(origin + dir * t);
+    let n = (e.unit_from_camera.matrix3.transpose() * s).normalize_or_zero();
+    let n = if n.dot(dir) > 0.0 { -n } else { n };
+    Some(Hit { t, label: 1 + e.spec.segment.index() as u8, normal: n })
+}
+
+/// The hit of a ray with the labelled mesh before `limit`.
+fn mesh_hit((mesh, labels): &(TriMesh, Vec<u8>), origin: DVec3, dir: DVec3, limit: f64) -> Option<Hit> {
+    let ray = Ray::new(origin.as_vec3(), dir.as_vec3());
+    let max = if limit.is_finite() { limit as f32 } else { f32::MAX };
+    let hit = mesh.cast_local_ray_and_get_normal(&ray, max, true)?;
+    let t = hit.time_of_impact as f64;
+    if t > 1e-6 && t < limit {
+        let tri = hit.feature.unwrap_face() as usize;
+        let n = hit.normal.as_dvec3().normalize_or_zero();
+        let n = if n.dot(dir) > 0.0 { -n } else { n };
+        Some(Hit { t, label: labels.get(tri % labels.len().max(1)).copied().unwrap_or(1), normal: n })
+    } else {
+        None
     }
 }
 

@@ -230,6 +230,41 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn casting_within_the_objects_boxes_finds_the_same_hits(
+        p in pose(),
+        rays in proptest::collection::vec((-300.0..300.0f64, -300.0..300.0f64, -300.0..300.0f64, -1.0..1.0f64, -1.0..1.0f64, 0.2..1.0f64), 64),
+    ) {
+        // the posed skin, its ellipsoids (as a forearm would be) and a desk, cast from anywhere (a
+        // projector's centre), aimed near the hand or anywhere
+        let m = model();
+        let frames = m.kinematics.forward(&p);
+        let skinned = m.skin.skin(&frames);
+        let scene = Scene::default()
+            .with_skin(&m.skin, &skinned)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .with_ellipsoids(m.ellipsoids.pose(&frames))
+            .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::new(0.0, -0.3, -1.0).normalize()));
+        let bounds = scene.bounds();
+        let wrist = p.translation();
+        let mut on_hand = 0;
+        for (k, (x, y, z, dx, dy, dz)) in rays.iter().enumerate() {
+            let origin = DVec3::new(*x, *y, *z * 0.5);
+            // every other ray aimed at the wrist (they meet the hand), the rest anywhere
+            let dir = if k % 2 == 0 { wrist - origin + DVec3::new(dx * 60.0, dy * 60.0, 0.0) } else { DVec3::new(*dx, *dy, *dz) };
+            for t_max in [f64::INFINITY, 400.0] {
+                let hit = scene.cast(origin, dir, t_max);
+                on_hand += usize::from(hit.is_some_and(|h| h.label < PLANE_LABEL));
+                prop_assert_eq!(scene.cast_bounded(&bounds, origin, dir, t_max), hit);
+            }
+        }
+        prop_assert!(on_hand >= 8, "{on_hand} rays met the hand");
+    }
+}
+
 #[test]
 fn rendered_depth_of_an_ellipsoid_is_analytic() {
     // one sphere of radius 40 mm at 500 mm, seen by the VGA camera: z = cz − sqrt(r² − ρ²) along each ray

@@ -132,11 +132,15 @@ pub fn simulate(rig: &Rig, scene: &Scene, params: &CaptureParams) -> Capture {
     let mut depth = vec![0f32; w * h];
     let mut stripe = vec![-1i32; w * h];
     let mut label = vec![0u8; w * h];
+    // most rays meet only the desk: the objects' boxes reject them before the exact tests
+    let bounds = scene.bounds();
     // the light reaching the camera along the ray through (sub)pixel (u, v): radiance, and what the
     // ray met (camera-frame point, label, stripe lighting it)
     let radiance = |u: f64, v: f64| -> (DVec3, Option<(DVec3, u8, Option<usize>)>) {
         let dir = rig.camera.ray(DVec2::new(u, v));
-        let Some(hit) = scene.cast(DVec3::ZERO, dir, f64::INFINITY) else { return (DVec3::ZERO, None) };
+        let Some(hit) = scene.cast_bounded(&bounds, DVec3::ZERO, dir, f64::INFINITY) else {
+            return (DVec3::ZERO, None);
+        };
         let p = dir * hit.t;
         let albedo = DVec3::from_array(if hit.label >= PLANE_LABEL { params.desk_albedo } else { params.skin_albedo });
         let mut light = DVec3::splat(params.ambient);
@@ -144,7 +148,9 @@ pub fn simulate(rig: &Rig, scene: &Scene, params: &CaptureParams) -> Capture {
         // lit by the projector when nothing lies between its centre and the point
         let to_point = p - projector_centre;
         let distance = to_point.length();
-        let seen = scene.cast(projector_centre, to_point / distance, distance * (1.0 - 1e-4) - 0.05).is_none();
+        let seen = scene
+            .cast_bounded(&bounds, projector_centre, to_point / distance, distance * (1.0 - 1e-4) - 0.05)
+            .is_none();
         if seen && let Some(coordinate) = rig.projector_coordinate(p) {
             let in_image = match rig.pattern.orientation {
                 Orientation::Vertical => coordinate > -0.5 && coordinate < rig.projector.width as f64 - 0.5,
@@ -179,6 +185,11 @@ pub fn simulate(rig: &Rig, scene: &Scene, params: &CaptureParams) -> Capture {
                 let mut sum = DVec3::ZERO;
                 for sy in 0..n {
                     for sx in 0..n {
+                        // with n odd the middle sample is the pixel's centre, already cast
+                        if n % 2 == 1 && sx == n / 2 && sy == n / 2 {
+                            sum += centre;
+                            continue;
+                        }
                         let (du, dv) = ((sx as f64 + 0.5) / n as f64 - 0.5, (sy as f64 + 0.5) / n as f64 - 0.5);
                         sum += radiance(x as f64 + du, y as f64 + dv).0;
                     }
