@@ -39,10 +39,11 @@ enum Command {
         /// Where to write the demo's pictures.
         #[arg(long, default_value = "mlfm-demo")]
         out: PathBuf,
-        /// Where the depth comes from: `direct`, the rendered depth through a sensor noise model, or
-        /// `stripes`, the paper's sensing path — every frame a simulated colour-stripe capture decoded
-        /// by mlfm-ranging (about a minute on two cores; docs/RANGING.md).
-        #[arg(long, default_value = "direct")]
+        /// Where the depth comes from: `stripes` (the default), the paper's sensing path — every frame
+        /// a simulated colour-stripe capture decoded by mlfm-ranging (about 35 s on two cores;
+        /// docs/RANGING.md) —, or `direct`, the rendered depth through a depth-sensor noise model
+        /// (a few seconds).
+        #[arg(long, default_value = "stripes")]
         ranging: String,
     },
     /// Track a depth sequence (shared sequence format) and detect key presses.
@@ -238,8 +239,8 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
     out!("mlfm demo: a synthetic right hand (perturbed from the tracker's model, with a forearm) types");
     match ranging {
         DemoRanging::Direct => {
-            out!("\"hello\" over a desk; depth through a sensor noise model (`--ranging stripes`: through the");
-            out!("colour stripes instead, the paper's sensor, docs/RANGING.md). Per frame: features -> skeletal,");
+            out!("\"hello\" over a desk; depth through a depth-sensor noise model (the default, `--ranging stripes`:");
+            out!("through the colour stripes, the paper's sensor, docs/RANGING.md). Per frame: features -> skeletal,");
         }
         DemoRanging::Stripes => {
             out!("\"hello\" over a desk; every frame a simulated colour-stripe capture (projector 120 mm beside the");
