@@ -13,10 +13,13 @@
 //!   counted twice).
 //!
 //! Words are what lies between spaces. A typed word is kept as typed when it is a word of the list,
-//! has a character that is not a letter, is longer than [`MAX_WORD`], or when even the best
+//! does not end in a letter or has fewer than two (a number, a word followed by a full stop), has a
+//! character that is no key of the layout, is longer than [`MAX_WORD`], or when even the best
 //! candidate misses it by more than [`MAX_COST`] (a word mangled further, or two words run together,
 //! is better left for the reader than replaced by a guess). Candidates differ in length from the
-//! typed word by at most [`MAX_LENGTH_CHANGE`].
+//! typed word by at most [`MAX_LENGTH_CHANGE`]. A digit or punctuation key inside a word of letters
+//! (`w9rld`, `hel.o`) is a press that landed a row off, and the touch model prices it like any other
+//! key: `9` lies next to `o`, `.` next to `l`.
 
 use std::sync::OnceLock;
 
@@ -45,8 +48,8 @@ pub const MAX_COST: f64 = 4.0;
 pub struct WordModel {
     /// (letters, ln P), by the list's order
     words: Vec<(Vec<u8>, f64)>,
-    /// key centres (pitch units) of 'a'..='z'
-    keys: [(f64, f64); 26],
+    /// key centres (pitch units) by ASCII code (NaN: no key)
+    keys: [(f64, f64); 128],
 }
 
 impl WordModel {
@@ -84,25 +87,30 @@ impl WordModel {
         if words.is_empty() {
             return Err("no words".into());
         }
-        let mut keys = [(0.0, 0.0); 26];
+        let mut keys = [(f64::NAN, f64::NAN); 128];
         for cell in key_cells() {
-            if cell.key.is_ascii_lowercase() {
-                keys[(cell.key as u8 - b'a') as usize] = (cell.u, cell.v);
+            if cell.key.is_ascii() && cell.key != ' ' {
+                keys[cell.key as usize] = (cell.u, cell.v);
             }
         }
         Ok(WordModel { words, keys })
     }
 
     /// The cost (nats) of typing `typed` for `word`: the cheapest alignment (see the module's
-    /// documentation). Both lower-case letters a–z.
+    /// documentation). Keys of the layout (lower case); any other character costs as a key
+    /// infinitely far away.
     pub fn channel_cost(&self, typed: &[u8], word: &[u8]) -> f64 {
         let m = word.len();
+        let at = |c: u8| self.keys.get(c as usize).copied().unwrap_or((f64::NAN, f64::NAN));
         let sub = |a: u8, b: u8| {
             if a == b {
                 return 0.0;
             }
-            let (p, q) = (self.keys[(a - b'a') as usize], self.keys[(b - b'a') as usize]);
+            let (p, q) = (at(a), at(b));
             let d2 = (p.0 - q.0).powi(2) + (p.1 - q.1).powi(2);
+            if d2.is_nan() {
+                return f64::INFINITY;
+            }
             SUBSTITUTED + d2 / (2.0 * SIGMA_PITCH * SIGMA_PITCH)
         };
         // cost[i][j]: typed[..i] for word[..j], a row at a time
@@ -119,10 +127,14 @@ impl WordModel {
         row[m]
     }
 
-    /// The word that best explains `typed` (kept as typed when it is not made of letters a–z).
+    /// The word that best explains `typed` (kept as typed when it is not a word of letters, perhaps
+    /// with a key pressed a row off inside: see the module's documentation).
     pub fn correct_word(&self, typed: &str) -> String {
         let lower = typed.to_ascii_lowercase();
-        if lower.is_empty() || lower.len() > MAX_WORD || !lower.bytes().all(|b| b.is_ascii_lowercase()) {
+        let letters = lower.bytes().filter(u8::is_ascii_lowercase).count();
+        let keys = lower.bytes().all(|b| self.keys.get(b as usize).is_some_and(|k| k.0.is_finite()));
+        let ends_in_letter = lower.bytes().last().is_some_and(|b| b.is_ascii_lowercase());
+        if lower.len() > MAX_WORD || !keys || !ends_in_letter || letters < 2.min(lower.len()) {
             return typed.to_string();
         }
         let t = lower.as_bytes();
@@ -178,8 +190,14 @@ mod tests {
         assert_eq!(model.correct_word("wrld"), "world");
         assert_eq!(model.correct_word("quicck"), "quick");
         assert_eq!(model.correct_text("hrllo wprld"), "hello world");
-        // not letters: kept
+        // a key a row off inside a word: a near miss like another
+        assert_eq!(model.correct_text("hel.o w9rld"), "hello world");
+        assert_eq!(model.correct_word("2uick"), "quick");
+        // a number, a full stop after a word, a character of no key: kept
         assert_eq!(model.correct_word("x1"), "x1");
+        assert_eq!(model.correct_word("2026"), "2026");
+        assert_eq!(model.correct_word("end."), "end.");
+        assert_eq!(model.correct_word("h\u{e9}llo"), "h\u{e9}llo");
         assert_eq!(model.correct_text(""), "");
     }
 
