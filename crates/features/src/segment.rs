@@ -1506,10 +1506,9 @@ pub(crate) const NEIGHBOURS_8: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1
 /// or arm touching the border is not eaten there. Sliding-window counts: O(1) per pixel and pass.
 fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize, h: usize, r: usize) {
     let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-    for (i, m) in mask.iter().enumerate() {
-        if *m != 0 {
-            let (x, y) = (i % w, i / w);
-            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+    for (y, row) in mask.chunks_exact(w.max(1)).take(h).enumerate() {
+        if let (Some(first), Some(last)) = (first_set(row), last_set(row)) {
+            (x0, y0, x1, y1) = (x0.min(first), y0.min(y), x1.max(last), y);
         }
     }
     if x0 == usize::MAX {
@@ -1520,36 +1519,48 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
     // which sides of the box are the image's border
     let border = [x0 == 0, x1 == w - 1, y0 == 0, y1 == h - 1];
     // box counts of a bw×bh image `src` into `dst`; beyond the box, 0, or with `image_border` 1 where
-    // that is outside the image
-    let box_count = |src: &[u32], dst: &mut [u32], rows: &mut [u32], image_border: bool| {
-        let outside_x = |x: i64| u32::from(image_border && ((x < 0 && border[0]) || (x >= bw as i64 && border[1])));
-        let outside_y = |y: i64| u32::from(image_border && ((y < 0 && border[2]) || (y >= bh as i64 && border[3])));
-        let at = |x: i64, y: i64| -> u32 {
-            if y < 0 || y >= bh as i64 {
-                outside_y(y)
-            } else if x < 0 || x >= bw as i64 {
-                outside_x(x)
-            } else {
-                src[y as usize * bw + x as usize]
+    // that is outside the image. Both passes run along rows (prefix sums across, running column sums
+    // down), what lies beyond the box added as counts.
+    let box_count = |src: &[u32], dst: &mut [u32], rows: &mut [u32], prefix: &mut Vec<u32>, image_border: bool| {
+        let [left, right, top, bottom] = border.map(|b| u32::from(image_border && b));
+        // across: rows[y][x] = the sum over x − r ..= x + r
+        for (s, out) in src.chunks_exact(bw).zip(rows.chunks_exact_mut(bw)) {
+            prefix.clear();
+            prefix.push(0);
+            let mut acc = 0;
+            for v in s {
+                acc += v;
+                prefix.push(acc);
             }
-        };
-        // horizontal sums per row, then vertical sums of those
-        for y in 0..bh as i64 {
-            let mut sum: u32 = (-(r as i64)..=r as i64).map(|dx| at(dx, y)).sum();
-            for x in 0..bw as i64 {
-                rows[y as usize * bw + x as usize] = sum;
-                sum = sum + at(x + r as i64 + 1, y) - at(x - r as i64, y);
+            for (x, o) in out.iter_mut().enumerate() {
+                let (a, b) = (x.saturating_sub(r), (x + r + 1).min(bw));
+                let beyond = left * r.saturating_sub(x) as u32 + right * (x + r + 1).saturating_sub(bw) as u32;
+                *o = prefix[b] - prefix[a] + beyond;
             }
         }
+        // down: dst[y] = the sum of rows y − r ..= y + r, a whole row beyond the box counting `side`
         let side = 2 * r as u32 + 1;
-        let row_at = |x: usize, y: i64| -> u32 {
-            if y < 0 || y >= bh as i64 { outside_y(y) * side } else { rows[y as usize * bw + x] }
-        };
-        for x in 0..bw {
-            let mut sum: u32 = (-(r as i64)..=r as i64).map(|dy| row_at(x, dy)).sum();
-            for y in 0..bh as i64 {
-                dst[y as usize * bw + x] = sum;
-                sum = sum + row_at(x, y + r as i64 + 1) - row_at(x, y - r as i64);
+        prefix.clear();
+        prefix.resize(bw, 0);
+        for row in rows.chunks_exact(bw).take(r + 1) {
+            for (c, v) in prefix.iter_mut().zip(row) {
+                *c += v;
+            }
+        }
+        for y in 0..bh {
+            let beyond = side * (top * r.saturating_sub(y) as u32 + bottom * (y + r + 1).saturating_sub(bh) as u32);
+            for (d, c) in dst[y * bw..(y + 1) * bw].iter_mut().zip(prefix.iter()) {
+                *d = c + beyond;
+            }
+            if y + r + 1 < bh {
+                for (c, v) in prefix.iter_mut().zip(&rows[(y + r + 1) * bw..(y + r + 2) * bw]) {
+                    *c += v;
+                }
+            }
+            if y >= r {
+                for (c, v) in prefix.iter_mut().zip(&rows[(y - r) * bw..(y - r + 1) * bw]) {
+                    *c -= v;
+                }
             }
         }
     };
@@ -1564,11 +1575,12 @@ fn fill_unknown(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize
         }
     }
     // dilation (any mask pixel in the square), then erosion of the dilation (all of the square)
-    box_count(src, dst, rows, false);
+    let mut prefix = Vec::with_capacity(bw.max(bh) + 1);
+    box_count(src, dst, rows, &mut prefix, false);
     for (s, d) in src.iter_mut().zip(dst.iter()) {
         *s = u32::from(*d > 0);
     }
-    box_count(src, dst, rows, true);
+    box_count(src, dst, rows, &mut prefix, true);
     let full = ((2 * r + 1) * (2 * r + 1)) as u32;
     // a pixel next to measured background is left alone: that is the dropout along a depth edge (the
     // outline's own), not a blob on the hand
@@ -1724,6 +1736,119 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    /// The closing as it was first written (per-pixel window sums, columns walked down): the
+    /// reference the row-wise passes must match.
+    fn fill_unknown_reference(mask: &mut [u8], depth: &[u16], scratch: &mut Vec<u32>, w: usize, h: usize, r: usize) {
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        for (i, m) in mask.iter().enumerate() {
+            if *m != 0 {
+                let (x, y) = (i % w, i / w);
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            }
+        }
+        if x0 == usize::MAX {
+            return;
+        }
+        let (x0, y0, x1, y1) = (x0.saturating_sub(r), y0.saturating_sub(r), (x1 + r).min(w - 1), (y1 + r).min(h - 1));
+        let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
+        // which sides of the box are the image's border
+        let border = [x0 == 0, x1 == w - 1, y0 == 0, y1 == h - 1];
+        // box counts of a bw×bh image `src` into `dst`; beyond the box, 0, or with `image_border` 1 where
+        // that is outside the image
+        let box_count = |src: &[u32], dst: &mut [u32], rows: &mut [u32], image_border: bool| {
+            let outside_x = |x: i64| u32::from(image_border && ((x < 0 && border[0]) || (x >= bw as i64 && border[1])));
+            let outside_y = |y: i64| u32::from(image_border && ((y < 0 && border[2]) || (y >= bh as i64 && border[3])));
+            let at = |x: i64, y: i64| -> u32 {
+                if y < 0 || y >= bh as i64 {
+                    outside_y(y)
+                } else if x < 0 || x >= bw as i64 {
+                    outside_x(x)
+                } else {
+                    src[y as usize * bw + x as usize]
+                }
+            };
+            // horizontal sums per row, then vertical sums of those
+            for y in 0..bh as i64 {
+                let mut sum: u32 = (-(r as i64)..=r as i64).map(|dx| at(dx, y)).sum();
+                for x in 0..bw as i64 {
+                    rows[y as usize * bw + x as usize] = sum;
+                    sum = sum + at(x + r as i64 + 1, y) - at(x - r as i64, y);
+                }
+            }
+            let side = 2 * r as u32 + 1;
+            let row_at = |x: usize, y: i64| -> u32 {
+                if y < 0 || y >= bh as i64 { outside_y(y) * side } else { rows[y as usize * bw + x] }
+            };
+            for x in 0..bw {
+                let mut sum: u32 = (-(r as i64)..=r as i64).map(|dy| row_at(x, dy)).sum();
+                for y in 0..bh as i64 {
+                    dst[y as usize * bw + x] = sum;
+                    sum = sum + row_at(x, y + r as i64 + 1) - row_at(x, y - r as i64);
+                }
+            }
+        };
+        let n = bw * bh;
+        scratch.clear();
+        scratch.resize(3 * n, 0);
+        let (src, rest) = scratch.split_at_mut(n);
+        let (dst, rows) = rest.split_at_mut(n);
+        for y in 0..bh {
+            for x in 0..bw {
+                src[y * bw + x] = u32::from(mask[(y0 + y) * w + x0 + x] != 0);
+            }
+        }
+        // dilation (any mask pixel in the square), then erosion of the dilation (all of the square)
+        box_count(src, dst, rows, false);
+        for (s, d) in src.iter_mut().zip(dst.iter()) {
+            *s = u32::from(*d > 0);
+        }
+        box_count(src, dst, rows, true);
+        let full = ((2 * r + 1) * (2 * r + 1)) as u32;
+        // a pixel next to measured background is left alone: that is the dropout along a depth edge (the
+        // outline's own), not a blob on the hand
+        let beside_background = |x: usize, y: usize| {
+            (y.saturating_sub(1)..(y + 2).min(h))
+                .any(|v| (x.saturating_sub(1)..(x + 2).min(w)).any(|u| mask[v * w + u] == 0 && depth[v * w + u] != 0))
+        };
+        let mut fill = Vec::new();
+        for y in 0..bh {
+            for x in 0..bw {
+                let i = (y0 + y) * w + x0 + x;
+                if dst[y * bw + x] == full && mask[i] == 0 && depth[i] == 0 && !beside_background(x0 + x, y0 + y) {
+                    fill.push(i);
+                }
+            }
+        }
+        for i in fill {
+            mask[i] = 1;
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn closing_by_rows_matches_the_reference(
+            w in 1usize..40,
+            h in 1usize..40,
+            r in 0usize..6,
+            seed in any::<u64>(),
+            density in 0.0f64..1.0,
+        ) {
+            // random blobs of mask and of unknown depth, often touching the border
+            let mut state = seed;
+            let mut next = || {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (state >> 33) as f64 / (1u64 << 31) as f64
+            };
+            let mask: Vec<u8> = (0..w * h).map(|_| u8::from(next() < density)).collect();
+            let depth: Vec<u16> = (0..w * h).map(|_| if next() < 0.5 { 0 } else { 500 }).collect();
+            let (mut a, mut b) = (mask.clone(), mask);
+            let mut scratch = Vec::new();
+            fill_unknown(&mut a, &depth, &mut scratch, w, h, r);
+            fill_unknown_reference(&mut b, &depth, &mut scratch, w, h, r);
+            prop_assert_eq!(a, b);
+        }
+    }
 
     proptest! {
         #[test]
