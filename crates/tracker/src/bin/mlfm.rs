@@ -231,6 +231,23 @@ fn run(cli: Cli) -> Result<()> {
 
 /// `mlfm demo`: a short synthetic typing sequence made in memory, through the tracker and the key
 /// detector, with honest figures against the generator's truth.
+/// A progress bar on standard error when it is a terminal (nothing in a log or a pipe).
+fn progress(what: &str, i: usize, n: usize) {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        let filled = i * 30 / n.max(1);
+        eprint!("\r[{}{}] {i}/{n} {what} ", "#".repeat(filled), " ".repeat(30 - filled.min(30)));
+    }
+}
+
+/// Ends a [`progress`] bar's line.
+fn progress_done() {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        eprintln!();
+    }
+}
+
 fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
     use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, typed_text};
     use mlfm_tracker::synth::{Synth, SynthParams};
@@ -271,11 +288,11 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
                 .map(|i| {
                     let c = synth.capture_frame(i, &rig);
                     let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                    eprint!("\rcapture and decode {n}/{}", synth.len());
+                    progress("captures simulated and decoded", n, synth.len());
                     c
                 })
                 .collect();
-            eprintln!();
+            progress_done();
             out!("{} captures simulated and decoded in {:.1} s", synth.len(), t.elapsed().as_secs_f64());
             let shown = captures.get(show).map(|c| c.0.clone());
             (captures.into_iter().map(|c| c.1).collect(), shown)
@@ -327,9 +344,9 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
                 img.save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
             }
         }
-        eprint!("\rframe {}/{}", i + 1, synth.len());
+        progress("frames tracked", i + 1, synth.len());
     }
-    eprintln!();
+    progress_done();
     presses.extend(detector.finish());
     ms.sort_by(|a, b| a.total_cmp(b));
     let median_ms = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
