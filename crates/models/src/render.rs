@@ -76,22 +76,7 @@ impl Scene {
     /// need not be unit) with `t` in (0, `t_max`): its parameter, label (as in [`render`]) and unit
     /// surface normal facing the ray.
     pub fn cast(&self, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
-        let mut best = self.cast_planes(origin, dir, t_max);
-        let mut limit = best.map_or(t_max, |h| h.t);
-        if let Some(ellipsoids) = &self.ellipsoids {
-            for e in &ellipsoids.items {
-                if let Some(hit) = ellipsoid_hit(e, origin, dir, limit) {
-                    limit = hit.t;
-                    best = Some(hit);
-                }
-            }
-        }
-        if let Some(mesh) = &self.mesh
-            && let Some(hit) = mesh_hit(mesh, origin, dir, limit)
-        {
-            best = Some(hit);
-        }
-        best
+        self.cast_within(None, origin, dir, t_max)
     }
 }
 
@@ -158,11 +143,17 @@ impl Scene {
     /// [`Scene::cast`], testing an object only when the ray meets its box in `bounds` (which must be
     /// this scene's [`Scene::bounds`]): the same hit, faster when most rays miss the objects.
     pub fn cast_bounded(&self, bounds: &SceneBounds, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
+        self.cast_within(Some(bounds), origin, dir, t_max)
+    }
+
+    /// [`Scene::cast`], each object tested only when the ray meets its box in `bounds`, if given.
+    fn cast_within(&self, bounds: Option<&SceneBounds>, origin: DVec3, dir: DVec3, t_max: f64) -> Option<Hit> {
         let mut best = self.cast_planes(origin, dir, t_max);
         let mut limit = best.map_or(t_max, |h| h.t);
+        let meets = |b: Option<&(DVec3, DVec3)>, limit: f64| b.is_none_or(|b| ray_meets_box(origin, dir, limit, *b));
         if let Some(ellipsoids) = &self.ellipsoids {
-            for (e, b) in ellipsoids.items.iter().zip(&bounds.ellipsoids) {
-                if !ray_meets_box(origin, dir, limit, *b) {
+            for (k, e) in ellipsoids.items.iter().enumerate() {
+                if !meets(bounds.and_then(|b| b.ellipsoids.get(k)), limit) {
                     continue;
                 }
                 if let Some(hit) = ellipsoid_hit(e, origin, dir, limit) {
@@ -172,7 +163,7 @@ impl Scene {
             }
         }
         if let Some(mesh) = &self.mesh
-            && bounds.mesh.is_none_or(|b| ray_meets_box(origin, dir, limit, b))
+            && meets(bounds.and_then(|b| b.mesh.as_ref()), limit)
             && let Some(hit) = mesh_hit(mesh, origin, dir, limit)
         {
             best = Some(hit);
@@ -300,20 +291,12 @@ pub fn render(scene: &Scene, camera: &PinholeCamera, parallel: bool) -> DepthIma
 /// Inclusive pixel rectangle (col0, col1, row0, row1) covering the hand, or the whole image when part of
 /// the hand is behind the camera plane.
 fn hand_pixel_box(scene: &Scene, camera: &PinholeCamera) -> Option<(usize, usize, usize, usize)> {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    if let Some(e) = &scene.ellipsoids {
-        for item in &e.items {
-            let (c, r) = item.bounding_sphere();
-            lo = lo.min(c - DVec3::splat(r));
-            hi = hi.max(c + DVec3::splat(r));
-        }
-    }
-    if let Some((mesh, _)) = &scene.mesh {
-        let aabb = mesh.local_aabb();
-        lo = lo.min(aabb.mins.as_dvec3());
-        hi = hi.max(aabb.maxs.as_dvec3());
-    }
+    let bounds = scene.bounds();
+    let (lo, hi) = bounds
+        .mesh
+        .iter()
+        .chain(&bounds.ellipsoids)
+        .fold((DVec3::INFINITY, DVec3::NEG_INFINITY), |(lo, hi), (a, b)| (lo.min(*a), hi.max(*b)));
     if !lo.is_finite() {
         return None;
     }

@@ -249,19 +249,19 @@ proptest! {
             .with_ellipsoids(m.ellipsoids.pose(&frames))
             .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::new(0.0, -0.3, -1.0).normalize()));
         let bounds = scene.bounds();
-        let wrist = p.translation();
         let mut on_hand = 0;
         for (k, (x, y, z, dx, dy, dz)) in rays.iter().enumerate() {
             let origin = DVec3::new(*x, *y, *z * 0.5);
-            // every other ray aimed at the wrist (they meet the hand), the rest anywhere
-            let dir = if k % 2 == 0 { wrist - origin + DVec3::new(dx * 60.0, dy * 60.0, 0.0) } else { DVec3::new(*dx, *dy, *dz) };
+            // every other ray aimed at a vertex of the skin (it meets the hand), the rest anywhere
+            let vertex = skinned.vertices[k * 97 % skinned.vertices.len()];
+            let dir = if k % 2 == 0 { vertex - origin } else { DVec3::new(*dx, *dy, *dz) };
             for t_max in [f64::INFINITY, 400.0] {
                 let hit = scene.cast(origin, dir, t_max);
                 on_hand += usize::from(hit.is_some_and(|h| h.label < PLANE_LABEL));
                 prop_assert_eq!(scene.cast_bounded(&bounds, origin, dir, t_max), hit);
             }
         }
-        prop_assert!(on_hand >= 8, "{on_hand} rays met the hand");
+        prop_assert!(on_hand >= 32, "{on_hand} rays met the hand");
     }
 }
 
