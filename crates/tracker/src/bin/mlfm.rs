@@ -40,7 +40,7 @@ enum Command {
         #[arg(long, default_value = "mlfm-demo")]
         out: PathBuf,
         /// Where the depth comes from: `stripes` (the default), the paper's sensing path — every frame
-        /// a simulated colour-stripe capture decoded by mlfm-ranging (about 35 s on two cores;
+        /// a simulated colour-stripe capture decoded by mlfm-ranging (about 40 s on two cores;
         /// docs/RANGING.md) —, or `direct`, the rendered depth through a depth-sensor noise model
         /// (a few seconds).
         #[arg(long, default_value = "stripes")]
