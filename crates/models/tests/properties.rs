@@ -16,6 +16,20 @@ fn model() -> &'static HandModel {
     MODEL.get_or_init(|| HandModel::new(&HandShape::default()).unwrap_or_else(|e| panic!("{e}")))
 }
 
+/// The skin and the ellipsoids of the model at `pose`, and a desk through (0, 0, 560) mm with normal
+/// `normal`; with the skinned mesh.
+fn skin_ellipsoids_and_desk(pose: &HandPose, normal: DVec3) -> (mlfm_models::SkinnedMesh, Scene) {
+    let m = model();
+    let frames = m.kinematics.forward(pose);
+    let skinned = m.skin.skin(&frames);
+    let scene = Scene::default()
+        .with_skin(&m.skin, &skinned)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .with_ellipsoids(m.ellipsoids.pose(&frames))
+        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), normal));
+    (skinned, scene)
+}
+
 /// A random in-limit pose with the palm toward the camera's +z at 450–550 mm (camera above the desk).
 fn pose() -> impl Strategy<Value = HandPose> {
     let limits = JointLimits::default();
@@ -240,14 +254,7 @@ proptest! {
     ) {
         // the posed skin, its ellipsoids (as a forearm would be) and a desk, cast from anywhere (a
         // projector's centre), aimed near the hand or anywhere
-        let m = model();
-        let frames = m.kinematics.forward(&p);
-        let skinned = m.skin.skin(&frames);
-        let scene = Scene::default()
-            .with_skin(&m.skin, &skinned)
-            .unwrap_or_else(|e| panic!("{e}"))
-            .with_ellipsoids(m.ellipsoids.pose(&frames))
-            .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::new(0.0, -0.3, -1.0).normalize()));
+        let (skinned, scene) = skin_ellipsoids_and_desk(&p, DVec3::new(0.0, -0.3, -1.0).normalize());
         let bounds = scene.bounds();
         let mut on_hand = 0;
         for (k, (x, y, z, dx, dy, dz)) in rays.iter().enumerate() {
@@ -330,17 +337,10 @@ fn skin_renders_in_front_of_the_desk() {
 
 #[test]
 fn rendering_on_rayon_threads_matches_one_thread_bit_for_bit() {
-    let m = model();
     let mut p = HandPose::default();
     p[Dof::WristTz] = 480.0;
     p[Dof::IndexPipFlexion] = 0.9;
-    let frames = m.kinematics.forward(&p);
-    let skinned = m.skin.skin(&frames);
-    let scene = Scene::default()
-        .with_skin(&m.skin, &skinned)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .with_ellipsoids(m.ellipsoids.pose(&frames))
-        .with_plane(Plane::through(DVec3::new(0.0, 0.0, 560.0), DVec3::new(0.0, -0.3, 1.0)));
+    let (_, scene) = skin_ellipsoids_and_desk(&p, DVec3::new(0.0, -0.3, 1.0));
     let camera = PinholeCamera::vga();
     let (serial, parallel) = (render(&scene, &camera, false), render(&scene, &camera, true));
     assert!(serial.depth.iter().any(|z| *z > 0.0));
