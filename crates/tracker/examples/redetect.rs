@@ -4,10 +4,11 @@
 //! each case's key precision, recall, F1 and CER. `MLFM_CONTACT_SAMPLES=0` switches the learnt contact
 //! level off, `MLFM_CONTACT_PRIOR=N` sets its prior samples and `MLFM_MAX_OFFSET=MM` its bound;
 //! `MLFM_MIN_DESCENT=MM` and `MLFM_TOUCH=MM` replace the least descent into a contact and the touch
-//! height.
+//! height. The knuckles come from each line's pose through a model of `MLFM_HAND_LENGTH` mm (default
+//! 189; what `mlfm track` printed as the hand's size), as `mlfm track` takes them from its own model.
 use std::path::Path;
 
-use mlfm_tracker::keyboard::{KeyDetector, typed_text};
+use mlfm_tracker::keyboard::{KeyDetector, knuckles, typed_text};
 use mlfm_tracker::pipeline::evaluate;
 use mlfm_tracker::sequence::{KeyEvent, Sequence, read_tracks, write_lines};
 
@@ -30,6 +31,9 @@ fn main() -> anyhow::Result<()> {
     if let Some(x) = std::env::var("MLFM_TOUCH").ok().and_then(|s| s.parse().ok()) {
         params.touch_mm = x;
     }
+    let length = std::env::var("MLFM_HAND_LENGTH").ok().and_then(|s| s.parse().ok()).unwrap_or(189.0);
+    let model =
+        mlfm_models::HandModel::new(&mlfm_tracker::pipeline::hand_shape(mlfm_kinematics::Side::Right, length)?)?;
     let (mut sum_f1, mut sum_cer, mut sum_tip) = (0.0, 0.0, 0.0);
     for case in cases {
         let seq = Path::new(suite).join(case);
@@ -42,7 +46,8 @@ fn main() -> anyhow::Result<()> {
         let mut detector = KeyDetector::new(keyboard, params.clone());
         let mut presses = Vec::new();
         for t in read_tracks(&out.join("tracks.jsonl"))? {
-            presses.extend(detector.push(t.frame, t.fingertips.as_ref()));
+            let knuckles = t.pose.map(|p| knuckles(&model.kinematics.forward(&p)));
+            presses.extend(detector.push_with_knuckles(t.frame, t.fingertips.as_ref(), knuckles.as_ref()));
         }
         presses.extend(detector.finish());
         let lines: Vec<String> = presses

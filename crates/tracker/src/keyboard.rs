@@ -9,12 +9,17 @@
 //!   re-arms when it lifts);
 //! - the finger must have come down by itself: its height fell by at least `min_descent_mm`
 //!   (`thumb_min_descent_mm` for the thumb, which hovers lower over the space bar) over the last
-//!   `descent_frames` frames more than the other four fingers' median fell (the upper of their middle
-//!   two: a whole hand that lowers presses nothing; a neighbour dragged along in sympathy, or a hand
-//!   resting on the desk, does not descend that far);
+//!   `descent_frames` frames more than the hand fell with it. The hand's descent, given the knuckles
+//!   ([`KeyDetector::push_with_knuckles`]), is the larger of the finger's own knuckle's descent (a
+//!   whole hand that lowers moves its knuckles) and the lower of the middle two descents of the
+//!   other four fingertips (fingers curling together, a fist forming over the desk: at least three
+//!   others come down as far). Without the knuckles it is the upper of those middle two, which a
+//!   press's two neighbours dragged along in sympathy can reach, so that some presses go unseen;
 //! - when several fingers touch in the same frame, only the one that descended most is taken, unless
 //!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
-//!   `min_interval_frames` after another finger's press and descended less is taken as dragged along;
+//!   `min_interval_frames` after another finger's press and descended less is taken as dragged along,
+//!   and so is one whose press still waits for its key (below) when another finger touches in the
+//!   next frame having descended more than it by that ratio: its press is withdrawn;
 //! - a few frames without a hand (up to `descent_frames`) do not reset the trajectories;
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
 //! - the key is the cell under the fingertip projected onto the plane, at the lower of the contact
@@ -246,12 +251,15 @@ pub struct KeyDetector {
     last_press: [Option<usize>; 5],
     last_descent: [f64; 5],
     lost_frames: usize,
-    pending: [Option<(usize, DVec3, f64)>; 5],
+    /// Presses waiting for their key: contact frame, fingertip, its height, the finger's descent.
+    pending: [Option<(usize, DVec3, f64, f64)>; 5],
     lowest: [f64; 5],
     /// The lowest height since the last press, while the finger has not lifted from it.
     bottom: [Option<f64>; 5],
     /// The lowest heights of the last presses (newest last).
     contacts: [Vec<f64>; 5],
+    /// Each finger's knuckle heights over the last frames (empty while knuckles are not given).
+    knuckle_history: [Vec<f64>; 5],
 }
 
 impl KeyDetector {
@@ -269,6 +277,7 @@ impl KeyDetector {
             lowest: [f64::INFINITY; 5],
             bottom: [None; 5],
             contacts: Default::default(),
+            knuckle_history: Default::default(),
         }
     }
 
@@ -308,14 +317,26 @@ impl KeyDetector {
     /// Feeds frame `frame`'s fingertips (thumb..little; `None` when the hand is lost) and returns the
     /// presses that started in the frame before (their key is taken from the lower of the fingertip's
     /// two positions, so an event comes one frame after its contact; [`KeyDetector::finish`] ends a
-    /// stream).
+    /// stream). Without the knuckles the hand's descent is told from the other fingertips alone
+    /// ([`KeyDetector::push_with_knuckles`] is what `mlfm track` uses).
     pub fn push(&mut self, frame: usize, fingertips: Option<&[DVec3; 5]>) -> Vec<KeyPress> {
+        self.push_with_knuckles(frame, fingertips, None)
+    }
+
+    /// [`KeyDetector::push`] with each finger's knuckle as well (thumb..little: the MCP joint centres,
+    /// [`knuckles`]), from which the hand's own descent at each finger is known.
+    pub fn push_with_knuckles(
+        &mut self,
+        frame: usize,
+        fingertips: Option<&[DVec3; 5]>,
+        knuckles: Option<&[DVec3; 5]>,
+    ) -> Vec<KeyPress> {
         let Some(tips) = fingertips.filter(|t| t.iter().all(|p| p.is_finite())) else {
             // a frame without a hand says nothing about contacts: the trajectories carry on after it
             let flushed = self.finish();
             self.lost_frames += 1;
             if self.lost_frames > self.params.descent_frames {
-                for h in &mut self.history {
+                for h in self.history.iter_mut().chain(&mut self.knuckle_history) {
                     h.clear();
                 }
                 self.armed = [false; 5];
@@ -323,17 +344,7 @@ impl KeyDetector {
             return flushed;
         };
         self.lost_frames = 0;
-        // presses of the last frame take their key now, from the lower of the two fingertip positions
-        // (a fingertip still coming down is not yet over the key it lands on)
         let mut presses = Vec::new();
-        for (f, here) in tips.iter().copied().enumerate() {
-            if let Some((at, tip, height)) = self.pending[f].take() {
-                let position = if self.keyboard.height(here) < height { here } else { tip };
-                if let Some(key) = self.keyboard.key_within(position, self.params.edge_margin) {
-                    presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
-                }
-            }
-        }
         let p = &self.params;
         let mut candidates: Vec<(usize, f64)> = Vec::new();
         let mut descents = [0.0; 5];
@@ -347,6 +358,23 @@ impl KeyDetector {
             }
             descents[f] = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
             falling[f] = hist.len() < 2 || h < hist[hist.len() - 2];
+        }
+        // the knuckles' descents over the same frames (none until they have been given for two frames
+        // in a row: a gap in them restarts their history)
+        let mut knuckle_descents = [None; 5];
+        match knuckles.filter(|k| k.iter().all(|q| q.is_finite())) {
+            Some(k) => {
+                for (f, q) in k.iter().enumerate() {
+                    let h = self.keyboard.height(*q);
+                    let hist = &mut self.knuckle_history[f];
+                    hist.push(h);
+                    if hist.len() > p.descent_frames + 1 {
+                        hist.remove(0);
+                    }
+                    knuckle_descents[f] = Some(hist.iter().cloned().fold(f64::MIN, f64::max) - h);
+                }
+            }
+            None => self.knuckle_history.iter_mut().for_each(Vec::clear),
         }
         let levels: [f64; 5] = std::array::from_fn(|f| self.contact_level(Finger::ALL[f]));
         let (rearm_mm, release_mm) = (p.rearm_mm, p.release_mm);
@@ -371,12 +399,14 @@ impl KeyDetector {
             }
             self.lowest[f] = self.lowest[f].min(h);
             if self.armed[f] && falling[f] && h < levels[f] + p.touch_mm {
-                // the finger's own descent: what the other fingers (the hand) did not do with it
+                // the finger's own descent: what the hand did not do with it (module documentation)
                 let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
                 others.sort_by(|a, b| a.total_cmp(b));
-                // the hand's descent: the upper of the other four's middle two (their mean, the true
-                // median, took a fist forming over the desk for a press: docs/TRACKER.md)
-                let hand_descent = others[others.len() / 2];
+                let (lower, upper) = (others[others.len() / 2 - 1], others[others.len() / 2]);
+                let hand_descent = match knuckle_descents[f] {
+                    Some(k) => k.max(lower),
+                    None => upper,
+                };
                 let descent = descents[f] - hand_descent.max(0.0);
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
                 let need = if f == Finger::Thumb.index() { p.thumb_min_descent_mm } else { p.min_descent_mm };
@@ -386,6 +416,22 @@ impl KeyDetector {
             }
         }
         let deepest = candidates.iter().map(|c| c.1).fold(0.0, f64::max);
+        // presses of the last frame take their key now, from the lower of the two fingertip positions
+        // (a fingertip still coming down is not yet over the key it lands on), unless another finger's
+        // contact in this frame shows the finger was dragged along by it
+        for (f, here) in tips.iter().copied().enumerate() {
+            let Some((at, tip, height, descent)) = self.pending[f].take() else { continue };
+            let dragged = candidates
+                .iter()
+                .any(|&(g, d)| g != f && d >= p.simultaneous_ratio * deepest && descent < p.simultaneous_ratio * d);
+            if dragged {
+                continue;
+            }
+            let position = if self.keyboard.height(here) < height { here } else { tip };
+            if let Some(key) = self.keyboard.key_within(position, p.edge_margin) {
+                presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
+            }
+        }
         for (f, descent) in candidates {
             if descent < p.simultaneous_ratio * deepest {
                 continue;
@@ -408,7 +454,7 @@ impl KeyDetector {
             if height.is_finite() {
                 self.bottom[f] = Some(height);
             }
-            self.pending[f] = Some((frame, tips[f], height));
+            self.pending[f] = Some((frame, tips[f], height, descent));
         }
         presses
     }
@@ -417,7 +463,7 @@ impl KeyDetector {
     pub fn finish(&mut self) -> Vec<KeyPress> {
         let mut presses = Vec::new();
         for f in 0..5 {
-            if let Some((at, tip, _)) = self.pending[f].take()
+            if let Some((at, tip, _, _)) = self.pending[f].take()
                 && let Some(key) = self.keyboard.key_within(tip, self.params.edge_margin)
             {
                 presses.push(KeyPress { frame: at, key, finger: Finger::ALL[f] });
@@ -425,6 +471,14 @@ impl KeyDetector {
         }
         presses
     }
+}
+
+/// The knuckles [`KeyDetector::push_with_knuckles`] takes, from a hand's frames: the MCP joint centre
+/// of each finger, thumb..little.
+pub fn knuckles(frames: &mlfm_kinematics::HandFrames) -> [DVec3; 5] {
+    let joints = frames.named_joints();
+    let at = |name: &str| joints.iter().find(|(n, _)| *n == name).map_or(DVec3::NAN, |j| j.1);
+    ["thumb_mcp", "index_mcp", "middle_mcp", "ring_mcp", "little_mcp"].map(at)
 }
 
 /// The text typed by a list of presses (in order).

@@ -8,7 +8,7 @@ use glam::DVec3;
 use mlfm_kinematics::{Finger, HandPose, HandShape, PinholeCamera, Side};
 use mlfm_models::{HandModel, SilhouetteParams, visible_silhouette_into};
 
-use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character_error_rate, typed_text};
+use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character_error_rate, knuckles, typed_text};
 use crate::plot::{LinePlot, Series};
 use crate::sequence::{KeyEvent, Sequence, TrackLine, TrackRecord, read_events, read_groundtruth, read_tracks};
 use crate::track::{FrameFit, FrameStatus, Tracker, TrackerParams};
@@ -433,7 +433,8 @@ pub fn track_sequence(
             }
         }
         if let Some(d) = detector.as_mut() {
-            let new = d.push(n, fit.fingertips.as_ref().filter(|_| usable));
+            let knuckles = fit.pose.filter(|_| usable).map(|p| knuckles(&tracker.model().kinematics.forward(&p)));
+            let new = d.push_with_knuckles(n, fit.fingertips.as_ref().filter(|_| usable), knuckles.as_ref());
             emit(new, &mut presses, &recent, d, tracker.model())?;
         }
         if options.overlay_every > 0 && n.is_multiple_of(options.overlay_every) {

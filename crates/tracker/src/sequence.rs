@@ -298,6 +298,8 @@ pub struct TrackLine {
     pub frame: usize,
     /// Fitted fingertips (`None` when the tracker had no hand).
     pub fingertips: Option<[DVec3; 5]>,
+    /// The fitted pose (`None` when the tracker had no hand).
+    pub pose: Option<mlfm_kinematics::HandPose>,
     /// Mean data-to-model distance (mm).
     pub error_mm: Option<f64>,
     /// Total milliseconds (0 when absent).
@@ -317,11 +319,17 @@ pub fn parse_tracks(text: &str) -> Result<Vec<TrackLine>, String> {
             None | Some(serde_json::Value::Null) => None,
             Some(t) => Some(parse_fingertips(t)?),
         };
-        match v.get("pose") {
-            None | Some(serde_json::Value::Null) => {}
-            Some(serde_json::Value::Array(a)) if a.len() == 30 && a.iter().all(|x| x.as_f64().is_some()) => {}
+        let pose = match v.get("pose") {
+            None | Some(serde_json::Value::Null) => None,
+            Some(serde_json::Value::Array(a)) if a.len() == 30 && a.iter().all(|x| x.as_f64().is_some()) => {
+                let mut pose = mlfm_kinematics::HandPose::default();
+                for (x, a) in pose.0.iter_mut().zip(a) {
+                    *x = a.as_f64().unwrap_or(f64::NAN);
+                }
+                Some(pose)
+            }
             Some(_) => return Err("\"pose\" must be null or 30 numbers (a NaN is written as null)".into()),
-        }
+        };
         let error = match v.get("error_mm") {
             None | Some(serde_json::Value::Null) => None,
             Some(e) => Some(e.as_f64().ok_or("\"error_mm\" must be a number or null")?),
@@ -331,6 +339,6 @@ pub fn parse_tracks(text: &str) -> Result<Vec<TrackLine>, String> {
             .and_then(|m| m.as_object())
             .map(|m| m.get("total").and_then(|t| t.as_f64()).unwrap_or(0.0))
             .unwrap_or(0.0);
-        Ok(TrackLine { frame, fingertips: tips, error_mm: error, ms_total: ms })
+        Ok(TrackLine { frame, fingertips: tips, pose, error_mm: error, ms_total: ms })
     })
 }

@@ -145,3 +145,87 @@ proptest! {
         prop_assert!(level.abs() < 0.5, "level {level} after a press {deep} mm deep");
     }
 }
+
+/// The knuckles of `tips`: 60 mm back from each fingertip toward the typist and `lift` mm higher.
+fn knuckles_over(kb: &Keyboard, tips: &[DVec3; 5], lift: [f64; 5]) -> [DVec3; 5] {
+    std::array::from_fn(|i| {
+        let flat = tips[i] - kb.normal() * kb.height(tips[i]);
+        flat + kb.col_dir * 60.0 + kb.normal() * lift[i]
+    })
+}
+
+proptest! {
+    /// A press whose neighbours are dragged down most of the way with it (the hand's knuckles still) is
+    /// found, for its key, once, when the knuckles are given.
+    #[test]
+    fn a_press_with_its_neighbours_dragged_along_is_found(key in 0usize..41, finger in 1usize..5,
+                                                            hover in 24.0f64..30.0, drag in 0.4f64..0.8,
+                                                            down in 2usize..5, hold in 1usize..4) {
+        let kb = keyboard();
+        let cell = key_cells()[key];
+        let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        let mut events = Vec::new();
+        for (frame, h) in tap(hover, 0.0, down, hold).into_iter().enumerate() {
+            let mut t = tips(&kb, centre, finger, h, hover);
+            for n in [finger - 1, finger + 1] {
+                if (1..5).contains(&n) {
+                    t[n] -= kb.normal() * drag * (hover - h);
+                }
+            }
+            let k = knuckles_over(&kb, &t, [hover + 20.0; 5]);
+            events.extend(detector.push_with_knuckles(frame, Some(&t), Some(&k)));
+        }
+        events.extend(detector.finish());
+        prop_assert_eq!(events.len(), 1, "events {:?}", events);
+        prop_assert_eq!(events[0].key, cell.key);
+        prop_assert_eq!(events[0].finger.index(), finger);
+    }
+
+    /// A hand lowered onto the desk (knuckles and fingertips together) and four fingers curled down
+    /// onto it together (a fist forming, the knuckles still) press nothing.
+    #[test]
+    fn a_hand_or_a_fist_coming_down_presses_nothing(hover in 12.0f64..30.0, down in 2usize..6, hold in 1usize..6,
+                                                    fist in proptest::bool::ANY) {
+        let kb = keyboard();
+        let centre = kb.origin + (kb.row_dir * 6.0 + kb.col_dir) * kb.pitch_mm;
+        let mut detector = KeyDetector::new(kb, DetectorParams::default());
+        let mut events = Vec::new();
+        for (frame, h) in tap(hover, 0.0, down, hold).into_iter().enumerate() {
+            let mut t = tips(&kb, centre, 0, hover, hover);
+            for tip in t.iter_mut().skip(1) {
+                *tip -= kb.normal() * (hover - h);
+            }
+            let lift = if fist { [hover + 20.0; 5] } else { [h + 20.0; 5] };
+            let k = knuckles_over(&kb, &t, lift);
+            events.extend(detector.push_with_knuckles(frame, Some(&t), Some(&k)));
+        }
+        events.extend(detector.finish());
+        prop_assert!(events.is_empty(), "events {:?}", events);
+    }
+}
+
+/// A finger that touches a frame before another that came down much further was dragged along by it:
+/// its press is withdrawn, the other's is the one reported.
+#[test]
+fn a_press_dragged_by_the_next_frames_deeper_one_is_withdrawn() {
+    let kb = keyboard();
+    let cell = key_cells().into_iter().find(|c| c.key == 'j').unwrap();
+    let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
+    let mut detector = KeyDetector::new(kb, DetectorParams::default());
+    // the middle hovers at 8 mm and drops to the plane in frame 8; the index comes from 25 mm, at the
+    // plane a frame later
+    let (middle, index) = (2, 1);
+    let middle_h = [8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 8.0, 0.0, 0.0, 0.0, 8.0, 8.0, 8.0];
+    let index_h = [25.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0, 25.0, 12.0, 0.0, 0.0, 12.0, 25.0, 25.0];
+    let mut events = Vec::new();
+    for frame in 0..middle_h.len() {
+        let mut t = tips(&kb, centre, index, index_h[frame], 25.0);
+        t[middle] += kb.normal() * (middle_h[frame] - 25.0);
+        let k = knuckles_over(&kb, &t, [45.0; 5]);
+        events.extend(detector.push_with_knuckles(frame, Some(&t), Some(&k)));
+    }
+    events.extend(detector.finish());
+    assert_eq!(events.len(), 1, "events {events:?}");
+    assert_eq!((events[0].finger.index(), events[0].key, events[0].frame), (index, 'j', 9));
+}

@@ -249,7 +249,7 @@ fn progress_done() {
 }
 
 fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
-    use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, typed_text};
+    use mlfm_tracker::keyboard::{KeyDetector, character_error_rate, knuckles, typed_text};
     use mlfm_tracker::synth::{Synth, SynthParams};
     use mlfm_tracker::{DetectorParams, FrameStatus, Tracker, TrackerParams};
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
@@ -322,7 +322,8 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
             stages[k].push(*v);
         }
         let usable = !matches!(fit.status, FrameStatus::Lost | FrameStatus::NoHand);
-        presses.extend(detector.push(i, fit.fingertips.as_ref().filter(|_| usable)));
+        let knuckles = fit.pose.filter(|_| usable).map(|p| knuckles(&tracker.model().kinematics.forward(&p)));
+        presses.extend(detector.push_with_knuckles(i, fit.fingertips.as_ref().filter(|_| usable), knuckles.as_ref()));
         poses.push(fit.pose.filter(|_| usable));
         if let (Some(tips), true) = (fit.fingertips, usable) {
             let truth = synth.frames(i).fingertips;
