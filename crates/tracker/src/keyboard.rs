@@ -350,28 +350,17 @@ impl KeyDetector {
         let mut descents = [0.0; 5];
         let mut falling = [false; 5];
         for (f, tip) in tips.iter().enumerate() {
-            let h = self.keyboard.height(*tip);
             let hist = &mut self.history[f];
-            hist.push(h);
-            if hist.len() > p.descent_frames + 1 {
-                hist.remove(0);
-            }
-            descents[f] = hist.iter().cloned().fold(f64::MIN, f64::max) - h;
-            falling[f] = hist.len() < 2 || h < hist[hist.len() - 2];
+            descents[f] = descend(hist, self.keyboard.height(*tip), p.descent_frames);
+            falling[f] = hist.len() < 2 || hist[hist.len() - 1] < hist[hist.len() - 2];
         }
-        // the knuckles' descents over the same frames (none until they have been given for two frames
-        // in a row: a gap in them restarts their history)
+        // the knuckles' descents over the same frames (a gap in them restarts their history)
         let mut knuckle_descents = [None; 5];
         match knuckles.filter(|k| k.iter().all(|q| q.is_finite())) {
             Some(k) => {
                 for (f, q) in k.iter().enumerate() {
-                    let h = self.keyboard.height(*q);
-                    let hist = &mut self.knuckle_history[f];
-                    hist.push(h);
-                    if hist.len() > p.descent_frames + 1 {
-                        hist.remove(0);
-                    }
-                    knuckle_descents[f] = Some(hist.iter().cloned().fold(f64::MIN, f64::max) - h);
+                    let height = self.keyboard.height(*q);
+                    knuckle_descents[f] = Some(descend(&mut self.knuckle_history[f], height, p.descent_frames));
                 }
             }
             None => self.knuckle_history.iter_mut().for_each(Vec::clear),
@@ -471,6 +460,16 @@ impl KeyDetector {
         }
         presses
     }
+}
+
+/// Appends height `h` to a trajectory kept to its last `frames + 1` heights and returns how far it came
+/// down over them (its highest less `h`).
+fn descend(history: &mut Vec<f64>, h: f64, frames: usize) -> f64 {
+    history.push(h);
+    if history.len() > frames + 1 {
+        history.remove(0);
+    }
+    history.iter().cloned().fold(f64::MIN, f64::max) - h
 }
 
 /// The knuckles [`KeyDetector::push_with_knuckles`] takes, from a hand's frames: the MCP joint centre
