@@ -65,7 +65,8 @@ enum Task {
     /// them and print their figures and means; no baseline, nothing fails on them.
     Heldout {
         /// Which set: 1 (v1–v6, seeds 11–16) or 2 (w1–w6, seeds 41–46, other texts and hands), for
-        /// a second opinion on a change that moves one set's figures by a press or two.
+        /// a second opinion on a change that moves one set's figures by a press or two; 3 (x1–x14,
+        /// seeds 51–64): the suite's adverse conditions drawn again, with issue 10's goals.
         #[arg(long, default_value_t = 1)]
         set: u8,
     },
@@ -191,9 +192,14 @@ fn heldout(set: u8) -> Result<()> {
     let cases = match set {
         1 => suite::heldout_cases(),
         2 => suite::second_heldout_cases(),
-        _ => bail!("--set {set}: there are held-out sets 1 and 2"),
+        3 => suite::adverse_heldout_cases(),
+        _ => bail!("--set {set}: there are held-out sets 1, 2 and 3"),
     };
-    let default = if set == 1 { "target/mlfm-heldout" } else { "target/mlfm-heldout2" };
+    let default = match set {
+        1 => "target/mlfm-heldout",
+        2 => "target/mlfm-heldout2",
+        _ => "target/mlfm-heldout3",
+    };
     let dir = std::env::var_os("MLFM_HELDOUT_DIR").map(std::path::PathBuf::from).unwrap_or_else(|| default.into());
     let t = std::time::Instant::now();
     let options = mlfm_tracker::pipeline::TrackOptions::default();
@@ -211,6 +217,18 @@ fn heldout(set: u8) -> Result<()> {
         mean(&|e| e.cer),
         mean(&|e| e.all[0]),
     );
+    let adverse: Vec<_> = outcomes.iter().filter(|o| o.adverse).collect();
+    if !adverse.is_empty() {
+        let goals: Vec<Vec<(String, bool)>> = adverse.iter().map(|o| suite::goals(&o.eval)).collect();
+        let met = goals.iter().flatten().filter(|g| g.1).count();
+        let precision_met =
+            goals.iter().filter(|g| g.iter().any(|(name, met)| name.starts_with("key precision") && *met)).count();
+        println!(
+            "heldout: adverse goals met {met} of {}; key precision in view ≥ 0.95 in {precision_met} of {} sequences",
+            goals.iter().map(Vec::len).sum::<usize>(),
+            adverse.len()
+        );
+    }
     Ok(())
 }
 

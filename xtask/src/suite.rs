@@ -90,6 +90,34 @@ pub(crate) fn second_heldout_cases() -> Vec<Case> {
     ]
 }
 
+/// A third held-out set (`cargo xtask heldout --set 3`): the suite's adverse conditions again with
+/// other seeds and texts (seeds 51–64), two or three draws of each, so that issue 10's goals are read
+/// over more than the suite's one sequence per condition. Their goals are printed as the suite's are.
+pub(crate) fn adverse_heldout_cases() -> Vec<Case> {
+    let typing = |text: &str, seed| SynthParams { text: text.into(), seed, ..SynthParams::default() };
+    let fast = |text, seed| SynthParams { glide_mm_s: 1000.0, ..typing(text, seed) };
+    let holes = |text, seed| SynthParams { holes: 0.2, ..typing(text, seed) };
+    let noisy = |text, seed| SynthParams { sigma_mm: Some(3.0), ..typing(text, seed) };
+    let kind = |text, seed, kind| SynthParams { kind, ..typing(text, seed) };
+    let adverse = |name, params| Case { name, params, adverse: true, stripes: false };
+    vec![
+        adverse("x1-fast", fast("qpzmqp", 51)),
+        adverse("x2-fast", fast("pqazml", 52)),
+        adverse("x3-fast", fast("zpqmap", 53)),
+        adverse("x4-holes", holes("hello world", 54)),
+        adverse("x5-holes", holes("quiet lamp", 55)),
+        adverse("x6-holes", holes("zebra", 56)),
+        adverse("x7-noise-3mm", noisy("hello world", 57)),
+        adverse("x8-noise-3mm", noisy("polka quiz", 58)),
+        adverse("x9-noise-3mm", noisy("maple", 59)),
+        adverse("x10-leaves", kind("typing", 60, MotionKind::Occlusion)),
+        adverse("x11-leaves", kind("open zoo", 61, MotionKind::Occlusion)),
+        adverse("x12-crossing", SynthParams { crossing_arm: true, ..typing("hello world", 62) }),
+        adverse("x13-absent", kind("open zoo", 63, MotionKind::Absent)),
+        adverse("x14-fist", kind("", 64, MotionKind::Fist)),
+    ]
+}
+
 /// The adverse goals of issue 10 for one outcome: (goal, met). A failed track or eval (a panic, a
 /// NaN that tracks.jsonl's reader rejects) fails the run before this.
 pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {
