@@ -19,7 +19,11 @@
 //!   another descended nearly as much (`simultaneous_ratio`); a finger that touches within
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along,
 //!   and so is one whose press still waits for its key (below) when another finger touches in the
-//!   next frame having descended more than it by that ratio: its press is withdrawn;
+//!   next frame having descended more than it by that ratio, or when another of the four fingers
+//!   comes down by itself more than it by that ratio in the next frame without touching (fingers are
+//!   enslaved to a neighbour's press through shared flexor tendons, and a pressing fingertip can be
+//!   tracked millimetres short of the surface — the little finger's most of all; the thumb moves apart
+//!   from them and neither withdraws nor is withdrawn this way): its press is withdrawn;
 //! - a few frames without a hand (up to `descent_frames`) do not reset the trajectories;
 //! - a finger's next press needs `min_interval_frames` since its last (debouncing double taps);
 //! - the key is the cell under the fingertip projected onto the plane, at the lower of the contact
@@ -365,6 +369,17 @@ impl KeyDetector {
             }
             None => self.knuckle_history.iter_mut().for_each(Vec::clear),
         }
+        // each finger's own descent: what the hand did not do with it (module documentation)
+        let own: [f64; 5] = std::array::from_fn(|f| {
+            let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
+            others.sort_by(|a, b| a.total_cmp(b));
+            let (lower, upper) = (others[others.len() / 2 - 1], others[others.len() / 2]);
+            let hand_descent = match knuckle_descents[f] {
+                Some(k) => k.max(lower),
+                None => upper,
+            };
+            descents[f] - hand_descent.max(0.0)
+        });
         let levels: [f64; 5] = std::array::from_fn(|f| self.contact_level(Finger::ALL[f]));
         let (rearm_mm, release_mm) = (p.rearm_mm, p.release_mm);
         for (f, tip) in tips.iter().enumerate() {
@@ -388,15 +403,7 @@ impl KeyDetector {
             }
             self.lowest[f] = self.lowest[f].min(h);
             if self.armed[f] && falling[f] && h < levels[f] + p.touch_mm {
-                // the finger's own descent: what the hand did not do with it (module documentation)
-                let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
-                others.sort_by(|a, b| a.total_cmp(b));
-                let (lower, upper) = (others[others.len() / 2 - 1], others[others.len() / 2]);
-                let hand_descent = match knuckle_descents[f] {
-                    Some(k) => k.max(lower),
-                    None => upper,
-                };
-                let descent = descents[f] - hand_descent.max(0.0);
+                let descent = own[f];
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
                 let need = if f == Finger::Thumb.index() { p.thumb_min_descent_mm } else { p.min_descent_mm };
                 if descent >= need && spaced {
@@ -407,13 +414,19 @@ impl KeyDetector {
         let deepest = candidates.iter().map(|c| c.1).fold(0.0, f64::max);
         // presses of the last frame take their key now, from the lower of the two fingertip positions
         // (a fingertip still coming down is not yet over the key it lands on), unless another finger's
-        // contact in this frame shows the finger was dragged along by it
+        // contact in this frame shows the finger was dragged along by it, or another finger (not the
+        // thumb, which moves apart from them) came down more than it by the ratio on its own, touching
+        // or not: a finger enslaved by a neighbour's press, the neighbour's tip tracked short of the
+        // surface
         for (f, here) in tips.iter().copied().enumerate() {
             let Some((at, tip, height, descent)) = self.pending[f].take() else { continue };
             let dragged = candidates
                 .iter()
                 .any(|&(g, d)| g != f && d >= p.simultaneous_ratio * deepest && descent < p.simultaneous_ratio * d);
-            if dragged {
+            let thumb = Finger::Thumb.index();
+            let enslaved =
+                f != thumb && (0..5).any(|g| g != f && g != thumb && descent < p.simultaneous_ratio * own[g]);
+            if dragged || enslaved {
                 continue;
             }
             let position = if self.keyboard.height(here) < height { here } else { tip };
