@@ -221,8 +221,7 @@ fn heldout(set: u8) -> Result<()> {
     if !adverse.is_empty() {
         let goals: Vec<Vec<(String, bool)>> = adverse.iter().map(|o| suite::goals(&o.eval)).collect();
         let met = goals.iter().flatten().filter(|g| g.1).count();
-        let precision_met =
-            goals.iter().filter(|g| g.iter().any(|(name, met)| name.starts_with("key precision") && *met)).count();
+        let precision_met = adverse.iter().filter(|o| o.eval.keys.1 == 0 || o.eval.precision_in_view >= 0.95).count();
         println!(
             "heldout: adverse goals met {met} of {}; key precision in view ≥ 0.95 in {precision_met} of {} sequences",
             goals.iter().map(Vec::len).sum::<usize>(),
