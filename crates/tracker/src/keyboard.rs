@@ -197,7 +197,9 @@ pub struct DetectorParams {
     pub rearm_mm: f64,
     /// Least descent into a contact (mm) ...
     pub min_descent_mm: f64,
-    /// ... for the thumb, which hovers lower over the space bar and travels less to press it (mm).
+    /// ... for the thumb, which hovers lower over the space bar and travels less to press it, and whose
+    /// knuckle (its MCP) comes down with the tap, a turn at its TM joint: about 0.4 of the tip's
+    /// descent, which the hand's descent takes off (mm).
     pub thumb_min_descent_mm: f64,
     /// ... over this many frames.
     pub descent_frames: usize,
@@ -222,7 +224,7 @@ impl Default for DetectorParams {
             release_mm: 7.0,
             rearm_mm: 4.0,
             min_descent_mm: 6.0,
-            thumb_min_descent_mm: 5.0,
+            thumb_min_descent_mm: 4.0,
             descent_frames: 6,
             simultaneous_ratio: 0.8,
             min_interval_frames: 3,
