@@ -20,7 +20,8 @@
 //!   `min_interval_frames` after another finger's press and descended less is taken as dragged along,
 //!   and so is one whose press still waits for its key (below) when another finger touches in the
 //!   next frame having descended more than it by that ratio, or when another of the four fingers
-//!   comes down by itself more than it by that ratio in the next frame without touching (fingers are
+//!   comes down by itself more than it by that ratio, touching or not, in the frame of its contact
+//!   (the contact is not taken) or in the next (fingers are
 //!   enslaved to a neighbour's press through shared flexor tendons, and a pressing fingertip can be
 //!   tracked millimetres short of the surface — the little finger's most of all; the thumb moves apart
 //!   from them and neither withdraws nor is withdrawn this way): its press is withdrawn;
@@ -437,7 +438,12 @@ impl KeyDetector {
             }
         }
         for (f, descent) in candidates {
-            if descent < p.simultaneous_ratio * deepest {
+            // nor one that another finger (not the thumb) outdid on its own in this frame, touching or not
+            // (enslaved, as a press waiting for its key can be found in the next frame: above)
+            let thumb = Finger::Thumb.index();
+            let enslaved =
+                f != thumb && (0..5).any(|g| g != f && g != thumb && descent < p.simultaneous_ratio * own[g]);
+            if descent < p.simultaneous_ratio * deepest || enslaved {
                 continue;
             }
             // a finger dragged down by one that pressed just before, and descended less, is not a press

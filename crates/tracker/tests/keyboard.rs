@@ -231,9 +231,9 @@ fn a_press_dragged_by_the_next_frames_deeper_one_is_withdrawn() {
 }
 
 /// Ring and little fingertip heights (mm) over a dozen frames: the ring at the plane in frame 8, the
-/// little coming down from 30 mm from frame 8 on and stopping `little_stop` mm over the plane (a
-/// press whose fingertip is tracked short of the surface), or staying up; the knuckles still.
-fn ring_beside_little(little_stop: Option<f64>, thumb_too: bool) -> Vec<mlfm_tracker::keyboard::KeyPress> {
+/// little coming down from 30 mm to `little_h.0` in frame 8 and `little_h.1` in frames 9–10 (a press
+/// whose fingertip is tracked short of the surface), or staying up; the knuckles still.
+fn ring_beside_little(little_h: Option<(f64, f64)>, thumb_too: bool) -> Vec<mlfm_tracker::keyboard::KeyPress> {
     let kb = keyboard();
     let cell = key_cells().into_iter().find(|c| c.key == 'l').unwrap();
     let centre = kb.origin + (kb.row_dir * cell.u + kb.col_dir * cell.v) * kb.pitch_mm;
@@ -243,10 +243,10 @@ fn ring_beside_little(little_stop: Option<f64>, thumb_too: bool) -> Vec<mlfm_tra
     let mut events = Vec::new();
     for (frame, r) in ring_h.iter().enumerate() {
         let mut t = tips(&kb, centre, ring, *r, 30.0);
-        if let Some(stop) = little_stop {
+        if let Some((first, stop)) = little_h {
             let h = match frame {
                 0..=7 => 30.0,
-                8 => 20.0,
+                8 => first,
                 9..=10 => stop,
                 _ => 30.0,
             };
@@ -264,16 +264,18 @@ fn ring_beside_little(little_stop: Option<f64>, thumb_too: bool) -> Vec<mlfm_tra
 }
 
 /// A finger touching a frame before its neighbour comes down much further on its own was dragged along
-/// by that neighbour, whose fingertip may be tracked short of the surface: its press is withdrawn.
-/// Its press stands when the neighbour stays up, and when it is the thumb that swings down.
+/// by that neighbour, whose fingertip may be tracked short of the surface: its press is withdrawn,
+/// and one whose neighbour outdid it in its own frame is not taken. Its press stands when the
+/// neighbour stays up, and when it is the thumb that swings down.
 #[test]
 fn a_press_enslaved_by_a_neighbour_coming_down_more_is_withdrawn() {
     let alone = ring_beside_little(None, false);
     assert_eq!(alone.len(), 1, "events {alone:?}");
     assert_eq!((alone[0].finger.index(), alone[0].key, alone[0].frame), (3, 'l', 8));
-    for stop in [6.0, 8.0, 10.0] {
-        let dragged = ring_beside_little(Some(stop), false);
-        assert!(dragged.is_empty(), "little stopping {stop} mm over the plane: events {dragged:?}");
+    // the little outdoing the ring in the next frame, and in the ring's own frame
+    for little in [(20.0, 6.0), (20.0, 8.0), (20.0, 10.0), (10.0, 10.0), (10.0, 30.0)] {
+        let dragged = ring_beside_little(Some(little), false);
+        assert!(dragged.is_empty(), "little at {little:?} mm over the plane: events {dragged:?}");
     }
     let thumb = ring_beside_little(None, true);
     assert_eq!(thumb.len(), 1, "events {thumb:?}");
