@@ -374,9 +374,9 @@ impl KeyDetector {
         }
         // each finger's own descent: what the hand did not do with it (module documentation)
         let own: [f64; 5] = std::array::from_fn(|f| {
-            let mut others: Vec<f64> = (0..5).filter(|g| *g != f).map(|g| descents[g]).collect();
+            let mut others: [f64; 4] = std::array::from_fn(|k| descents[if k < f { k } else { k + 1 }]);
             others.sort_by(|a, b| a.total_cmp(b));
-            let (lower, upper) = (others[others.len() / 2 - 1], others[others.len() / 2]);
+            let (lower, upper) = (others[1], others[2]);
             let hand_descent = match knuckle_descents[f] {
                 Some(k) => k.max(lower),
                 None => upper,
@@ -415,6 +415,12 @@ impl KeyDetector {
             }
         }
         let deepest = candidates.iter().map(|c| c.1).fold(0.0, f64::max);
+        // another of the four fingers (not the thumb) came down on its own more than `descent` by the
+        // simultaneous ratio this frame, touching or not: the finger was enslaved by its press
+        let thumb = Finger::Thumb.index();
+        let outdone = |f: usize, descent: f64| {
+            f != thumb && (0..5).any(|g| g != f && g != thumb && descent < p.simultaneous_ratio * own[g])
+        };
         // presses of the last frame take their key now, from the lower of the two fingertip positions
         // (a fingertip still coming down is not yet over the key it lands on), unless another finger's
         // contact in this frame shows the finger was dragged along by it, or another finger (not the
@@ -426,10 +432,7 @@ impl KeyDetector {
             let dragged = candidates
                 .iter()
                 .any(|&(g, d)| g != f && d >= p.simultaneous_ratio * deepest && descent < p.simultaneous_ratio * d);
-            let thumb = Finger::Thumb.index();
-            let enslaved =
-                f != thumb && (0..5).any(|g| g != f && g != thumb && descent < p.simultaneous_ratio * own[g]);
-            if dragged || enslaved {
+            if dragged || outdone(f, descent) {
                 continue;
             }
             let position = if self.keyboard.height(here) < height { here } else { tip };
@@ -438,12 +441,9 @@ impl KeyDetector {
             }
         }
         for (f, descent) in candidates {
-            // nor one that another finger (not the thumb) outdid on its own in this frame, touching or not
-            // (enslaved, as a press waiting for its key can be found in the next frame: above)
-            let thumb = Finger::Thumb.index();
-            let enslaved =
-                f != thumb && (0..5).any(|g| g != f && g != thumb && descent < p.simultaneous_ratio * own[g]);
-            if descent < p.simultaneous_ratio * deepest || enslaved {
+            // nor one that another finger outdid on its own in this frame (as a press waiting for its
+            // key can be found to be in the next: above)
+            if descent < p.simultaneous_ratio * deepest || outdone(f, descent) {
                 continue;
             }
             // a finger dragged down by one that pressed just before, and descended less, is not a press
