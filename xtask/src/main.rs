@@ -264,55 +264,76 @@ fn tip_error(model: &mlfm_models::HandModel, pose: &mlfm_kinematics::HandPose, t
 fn figures(out: &Path) -> Result<()> {
     use mlfm_tracker::plot::{LinePlot, Series};
     use mlfm_tracker::{Tracker, TrackerParams};
-    let params = SynthParams { text: "hello world".into(), seed: 1, ..SynthParams::default() };
-    let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
-    let model = mlfm_models::HandModel::new(&mlfm_kinematics::HandShape::default())?;
-    let mut tracker = Tracker::new(model.clone(), synth.camera, TrackerParams::default());
     let budgets = [4usize, 8, 12, 16, 24, 32, 48, 64];
     let (mut mlfm, mut single) = (vec![0.0; budgets.len()], vec![0.0; budgets.len()]);
-    let mut clean = mlfm_models::DepthImage::default();
-    let frames: Vec<usize> = (12..synth.len()).step_by(6).collect();
-    for &i in &frames {
-        let depth = synth.render_frame(i, &mut clean);
-        let features = tracker.track(&depth)?.features;
-        // the same start for both: the true pose 100 ms earlier (a tracking step's worth of motion)
-        let start = synth.poses[i - 3];
-        let truth = synth.frames(i).fingertips;
-        for (b, k) in budgets.iter().enumerate() {
-            let q = (k / 4).max(1);
-            let (levels, _) = tracker.fit_levels_from(&features, &depth, &start, [q, q, q]);
-            mlfm[b] += tip_error(&model, &levels[2], &truth) / frames.len() as f64;
-            let (pose, _) = tracker.fit_polygon_only(&features, &start, *k);
-            single[b] += tip_error(&model, &pose, &truth) / frames.len() as f64;
+    let mut frames = 0usize;
+    let model = mlfm_models::HandModel::new(&mlfm_kinematics::HandShape::default())?;
+    // three typing sequences (three perturbed hands), every third frame from the twelfth: a few frames
+    // of one sequence let single hard frames decide where the curves cross
+    for seed in [1, 2, 3] {
+        let params = SynthParams { text: "hello world".into(), seed, ..SynthParams::default() };
+        let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;
+        let mut tracker = Tracker::new(model.clone(), synth.camera, TrackerParams::default());
+        let mut clean = mlfm_models::DepthImage::default();
+        for i in (12..synth.len()).step_by(3) {
+            let depth = synth.render_frame(i, &mut clean);
+            let features = tracker.track(&depth)?.features;
+            // the same start for both: the true pose 100 ms earlier (a tracking step's worth of motion)
+            let start = synth.poses[i - 3];
+            let truth = synth.frames(i).fingertips;
+            for (b, k) in budgets.iter().enumerate() {
+                let q = levels_budget(*k);
+                let (levels, _) = tracker.fit_levels_from(&features, &depth, &start, [q, q, q]);
+                mlfm[b] += tip_error(&model, &levels[2], &truth);
+                let (pose, _) = tracker.fit_polygon_only(&features, &start, *k);
+                single[b] += tip_error(&model, &pose, &truth);
+            }
+            frames += 1;
         }
     }
+    for v in mlfm.iter_mut().chain(single.iter_mut()) {
+        *v /= frames.max(1) as f64;
+    }
+    // each curve at the iterations it actually ran
+    let mlfm_iterations = |k: usize| {
+        let q = levels_budget(k);
+        3 * q + q.div_ceil(2)
+    };
     for (b, k) in budgets.iter().enumerate() {
         println!(
-            "{{\"iterations\": {k}, \"mlfm_fingertip_mm\": {:.3}, \"polygon_only_fingertip_mm\": {:.3}}}",
-            mlfm[b], single[b]
+            "{{\"iterations\": {k}, \"mlfm_iterations\": {}, \"mlfm_fingertip_mm\": {:.3}, \"polygon_only_fingertip_mm\": {:.3}}}",
+            mlfm_iterations(*k),
+            mlfm[b],
+            single[b]
         );
     }
     let max = (mlfm.iter().chain(&single).cloned().fold(0.0, f64::max) / 5.0).ceil().max(1.0) * 5.0;
+    let curve =
+        |e: &[f64], ran: &dyn Fn(usize) -> usize| budgets.iter().zip(e).map(|(k, e)| (ran(*k) as f64, *e)).collect();
     let plot = LinePlot {
         x_range: (0.0, 64.0),
         y_range: (0.0, max),
         x_ticks: vec![0.0, 16.0, 32.0, 48.0, 64.0],
         y_ticks: (0..=5).map(|t| t as f64 * max / 5.0).collect(),
         series: vec![
-            Series { points: budgets.iter().zip(&mlfm).map(|(k, e)| (*k as f64, *e)).collect(), color: [200, 40, 40] },
-            Series {
-                points: budgets.iter().zip(&single).map(|(k, e)| (*k as f64, *e)).collect(),
-                color: [40, 80, 200],
-            },
+            Series { points: curve(&mlfm, &mlfm_iterations), color: [200, 40, 40], name: "MLFM (three levels)".into() },
+            Series { points: curve(&single, &|k| k), color: [40, 80, 200], name: "polygon level alone".into() },
         ],
+        x_label: "SCG iterations".into(),
+        y_label: "mean fingertip error, mm".into(),
     };
     plot.render(640, 400).save(out).with_context(|| format!("{}: cannot write", out.display()))?;
     println!(
-        "wrote {} (red: MLFM, blue: polygon level alone; x: SCG iterations, y: mean fingertip error mm, {} frames)",
+        "wrote {} (red: MLFM, blue: polygon level alone; x: SCG iterations, y: mean fingertip error mm, {frames} frames of 3 sequences)",
         out.display(),
-        frames.len()
     );
     Ok(())
+}
+
+/// Iterations per level for MLFM at a budget of `k` SCG iterations in all: the skeletal, ellipsoid and
+/// polygon levels q each, the polygon level's rigid stage q / 2 (rounded up) before them, 3.5 q ≤ k.
+fn levels_budget(k: usize) -> usize {
+    (2 * k / 7).max(1)
 }
 
 /// docs/RESULTS.md from a suite run (written by `regress --update`), with the first case's success curve.
@@ -385,8 +406,11 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
            Success curve of the first case (fraction of frames whose worst fingertip is below τ mm, τ = 0..50):\n\n\
            ![success](img/success_hello.png)\n\n\
            Fig. 11 analog, mean fingertip error against SCG iterations from the same starts (the true pose \
-           100 ms earlier, applied to the tracker's model), red MLFM, blue the polygon level alone — MLFM is \
-           ahead below 16 iterations, not beyond (`cargo xtask figures` prints the numbers):\n\n\
+           100 ms earlier, applied to the tracker's model; 99 frames of three typing sequences), red MLFM, \
+           blue the polygon level alone, each at the iterations it ran (MLFM's summed over its levels, at \
+           most the baseline's) — MLFM is ahead but for 0.2–0.5 mm around 16–24 iterations, and at 63 \
+           iterations 4.1 mm against the baseline's 6.4 (docs/TRACKER.md; `cargo xtask figures` prints the \
+           numbers):\n\n\
            ![convergence](img/convergence.png)\n\n\
            Fig. 9 analog (`mlfm demo`, `mlfm track --overlay`): the fitted model over the depth image — \
            visible ellipsoid outline green, skeleton yellow, model fingertips red, measured fingertips cyan:\n\n\

@@ -261,10 +261,13 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
             Series {
                 points: samples.iter().map(|(f, kb)| (*f as f64, *kb as f64 / 1024.0)).collect(),
                 color: [200, 40, 40],
+                name: "resident MB".into(),
             },
-            Series { points: running, color: [40, 80, 200] },
-            Series { points: running_cpu, color: [40, 160, 60] },
+            Series { points: running, color: [40, 80, 200], name: "ms per frame (median of 200)".into() },
+            Series { points: running_cpu, color: [40, 160, 60], name: "CPU ms per frame".into() },
         ],
+        x_label: "frame".into(),
+        y_label: "MB, ms".into(),
     };
     plot.render(640, 400).save(picture).with_context(|| format!("{}: cannot write", picture.display()))?;
     println!(

@@ -754,7 +754,9 @@ pub fn evaluate(seq_dir: &Path, out: &Path) -> Result<Evaluation> {
         y_range: (0.0, 1.0),
         x_ticks: vec![0.0, 10.0, 20.0, 30.0, 40.0, 50.0],
         y_ticks: vec![0.0, 0.2, 0.4, 0.6, 0.8, 1.0],
-        series: vec![Series { points: eval.success.clone(), color: [200, 40, 40] }],
+        series: vec![Series { points: eval.success.clone(), color: [200, 40, 40], name: String::new() }],
+        x_label: "tau: largest fingertip error, mm".into(),
+        y_label: "fraction of frames under tau".into(),
     };
     let path = out.join("success.png");
     plot.render(640, 400).save(&path).with_context(|| format!("{}: cannot write", path.display()))?;
