@@ -408,8 +408,8 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
            Fig. 11 analog, mean fingertip error against SCG iterations from the same starts (the true pose \
            100 ms earlier, applied to the tracker's model; 99 frames of three typing sequences), red MLFM, \
            blue the polygon level alone, each at the iterations it ran (MLFM's summed over its levels, at \
-           most the baseline's) — MLFM is ahead but for 0.2–0.5 mm around 16–24 iterations, and at 63 \
-           iterations 4.1 mm against the baseline's 6.4 (docs/TRACKER.md; `cargo xtask figures` prints the \
+           most the baseline's) — MLFM is ahead but for 0.1–0.4 mm around 16–24 iterations, and at 63 \
+           iterations 4.3 mm against the baseline's 6.4 (docs/TRACKER.md; `cargo xtask figures` prints the \
            numbers):\n\n\
            ![convergence](img/convergence.png)\n\n\
            Fig. 9 analog (`mlfm demo`, `mlfm track --overlay`): the fitted model over the depth image — \

@@ -190,7 +190,9 @@ impl Keyboard {
 /// Settings of [`KeyDetector`] (see the module documentation).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DetectorParams {
-    /// Contact below this height (mm).
+    /// Contact below this height (mm): the segmentation's band over the plane
+    /// (`mlfm_features::SegmentParams::above_plane_mm`), inside which the sensor cannot tell a
+    /// fingertip from the surface.
     pub touch_mm: f64,
     /// Re-armed above this height (mm) ...
     pub release_mm: f64,
@@ -221,8 +223,8 @@ pub struct DetectorParams {
 impl Default for DetectorParams {
     fn default() -> Self {
         DetectorParams {
-            touch_mm: 4.5,
-            release_mm: 7.0,
+            touch_mm: 5.0,
+            release_mm: 7.5,
             rearm_mm: 4.0,
             min_descent_mm: 6.0,
             thumb_min_descent_mm: 4.0,
@@ -405,7 +407,8 @@ impl KeyDetector {
                 self.armed[f] = true;
             }
             self.lowest[f] = self.lowest[f].min(h);
-            if self.armed[f] && falling[f] && h < levels[f] + p.touch_mm {
+            // (below by more than rounding: a tip held at the touch height itself hovers)
+            if self.armed[f] && falling[f] && h < levels[f] + p.touch_mm - 1e-9 {
                 let descent = own[f];
                 let spaced = self.last_press[f].is_none_or(|l| frame >= l + p.min_interval_frames);
                 let need = if f == Finger::Thumb.index() { p.thumb_min_descent_mm } else { p.min_descent_mm };

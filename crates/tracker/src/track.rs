@@ -128,6 +128,17 @@ pub struct TrackerParams {
     /// problem, as many equations as unknowns and up to four solutions, and with contour tips a few
     /// pixels off the fit flew to one of them (docs/TRACKER.md). 0: always rigid.
     pub rigid_min_tips: usize,
+    /// The skeletal level holds each paired tip's distance along its camera ray where the level
+    /// started: two image coordinates per tip do not say how far it is, and a rigid fit to them alone
+    /// slid good starts along the rays (from starts 1.9 mm off along them, 13.9 mm after 16
+    /// iterations; docs/TRACKER.md).
+    pub skeletal_holds_depth: bool,
+    /// Within the segmentation's band over the plane (`features.segment.above_plane_mm`) the depth
+    /// map cannot tell a fingertip from the surface: a model point over a band pixel, less than the
+    /// band plus this much above the measured point, is not pulled out of it as free space and is
+    /// paired with its depth like a hand pixel (mm: the sensor's noise, about 3 σ at 0.5 m). 0: band
+    /// pixels are free space and have no depth for the model.
+    pub band_noise_mm: f64,
 }
 
 impl Default for TrackerParams {
@@ -156,6 +167,8 @@ impl Default for TrackerParams {
             exact_surface_pairs: false,
             refit_hidden_finger: true,
             rigid_min_tips: 4,
+            skeletal_holds_depth: true,
+            band_noise_mm: 3.0,
         }
     }
 }
@@ -238,6 +251,13 @@ struct MultiLevel<'a> {
     huber: f64,
     tips: Vec<(Finger, (DVec2, Option<DVec3>))>,
     tip_pairs: Vec<SilPair>,
+    /// Per tip (in `tips`' order), the depth its model point had at the first pairing, when the
+    /// tips' depths are held (the skeletal level: image positions do not say how far a tip is).
+    tip_depths: Option<Vec<f64>>,
+    /// Whether the tips' depths are held (set by the skeletal level when asked).
+    hold_tip_depths: bool,
+    /// See [`TrackerParams::band_noise_mm`].
+    band_noise_mm: f64,
     sil_pixels: &'a [DVec2],
     sil_pairs: Vec<SilPair>,
     free_space: &'a FreeSpace,
@@ -508,6 +528,9 @@ impl<'a> MultiLevel<'a> {
             huber,
             tips: tips.to_vec(),
             tip_pairs: Vec::new(),
+            tip_depths: None,
+            hold_tip_depths: false,
+            band_noise_mm: 0.0,
             sil_pixels: data.sil_pixels,
             sil_pairs: Vec::new(),
             free_space: data.free_space,
@@ -583,6 +606,12 @@ impl MultiLevel<'_> {
             // every visible outline point over free space is pulled to the nearest occupied pixel
             self.free_pairs.clear();
             for o in &self.outline {
+                // over the band the surface may be the finger's own last millimetres
+                if let (Some(plane), Some(h)) = (self.plane, self.measured_height(o.pixel))
+                    && self.within_band(plane.height(o.position), h)
+                {
+                    continue;
+                }
                 if let Some(q) = self.free_space.nearest_occupied(o.pixel) {
                     let ray =
                         DVec2::new((q.x - self.camera.cx) / self.camera.fx, (q.y - self.camera.cy) / self.camera.fy);
@@ -617,6 +646,18 @@ impl MultiLevel<'_> {
                     },
                 };
                 self.tip_pairs.push(pair);
+            }
+            if self.hold_tip_depths {
+                // each tip's depth where its model point was at the level's first pairing: the residual
+                // is then the image offset at that depth plus the point's move along its ray
+                let depths = match self.tip_depths.take() {
+                    Some(d) if d.len() == self.tip_pairs.len() => d,
+                    _ => self.tip_pairs.iter().map(|p| self.frames.point(p.segment, p.local).z).collect(),
+                };
+                for (p, z) in self.tip_pairs.iter_mut().zip(&depths) {
+                    p.point = Some(DVec3::new(p.ray.x * z, p.ray.y * z, *z));
+                }
+                self.tip_depths = Some(depths);
             }
         }
         if self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty() {
@@ -778,6 +819,30 @@ impl MultiLevel<'_> {
         }
     }
 
+    /// The height over the plane of the point measured at the pixel nearest `pixel`, if any.
+    fn measured_height(&self, pixel: DVec2) -> Option<f64> {
+        let (plane, c) = (self.plane?, self.camera);
+        if !(pixel.x >= -0.5 && pixel.y >= -0.5) {
+            return None;
+        }
+        let (u, row) = ((pixel.x + 0.5) as usize, (pixel.y + 0.5) as usize);
+        if u >= c.width || row >= c.height {
+            return None;
+        }
+        let d = self.depth.get(row * c.width + u).copied().unwrap_or(0) as f64;
+        (d > 0.0).then(|| plane.height(c.unproject(u as f64, row as f64, d)))
+    }
+
+    /// Whether a model point `model_height` over the plane may be what a pixel measured at `measured`
+    /// sees although the segmentation gave it to the surface: the measured point inside the band over
+    /// the plane, the model point less than the band plus `band_noise_mm` above it (the finger's own
+    /// lowest millimetres).
+    fn within_band(&self, model_height: f64, measured: f64) -> bool {
+        self.band_noise_mm > 0.0
+            && measured <= self.above_plane_mm
+            && model_height - measured < self.above_plane_mm + self.band_noise_mm
+    }
+
     /// Signed distance of a sample to its vertex's tangent plane.
     fn plane_residual(&self, sample: DVec3, pair: &(u32, DVec3)) -> f64 {
         pair.1.dot(self.skinned.vertices[pair.0 as usize] - sample)
@@ -816,10 +881,18 @@ impl MultiLevel<'_> {
             if *k == u32::MAX {
                 continue;
             }
+            // the pixel the vertex projects into (pixel centres at whole coordinates)
             let px = c.project(v[*k as usize]);
-            let (u, row) = (px.x as usize, px.y as usize);
+            let (u, row) = ((px.x + 0.5) as usize, (px.y + 0.5) as usize);
+            if u >= c.width || row >= c.height || !z.is_finite() {
+                continue;
+            }
             let d = self.depth.get(row * c.width + u).copied().unwrap_or(0) as f64;
-            if d > 0.0 && plane.height(c.unproject(u as f64, row as f64, d)) > self.above_plane_mm && z.is_finite() {
+            if d <= 0.0 {
+                continue;
+            }
+            let h = plane.height(c.unproject(u as f64, row as f64, d));
+            if h > self.above_plane_mm || self.within_band(plane.height(v[*k as usize]), h) {
                 self.depth_pairs.push((*k, d));
             }
         }
@@ -1456,6 +1529,11 @@ impl Tracker {
         let mut objective =
             MultiLevel::new(&self.model, &self.camera, data, weights, self.params.huber_mm, tips, *prediction, prior);
         objective.coupling = self.params.dip_pip_coupling;
+        objective.hold_tip_depths = self.params.skeletal_holds_depth
+            && weights.tips > 0.0
+            && weights.silhouette == 0.0
+            && weights.surface == 0.0;
+        objective.band_noise_mm = self.params.band_noise_mm;
         objective.twist_prior = self.params.cmc_twist_prior;
         if !self.params.exact_surface_pairs {
             objective.adjacency = Some(&self.adjacency);

@@ -178,3 +178,45 @@ fn the_skeletal_level_only_shifts_the_hand_with_three_fingertips() {
     assert!(lateral(&shifted) < 0.5 * lateral(&start), "shifted back toward the fit: {}", lateral(&shifted));
     assert!(five.0[2..6] != start.0[2..6], "with five tips the hand turns and moves in depth too");
 }
+
+#[test]
+fn the_skeletal_level_holds_the_tips_depths() {
+    // two image coordinates per fingertip do not say how far it is: from starts near the truth the
+    // rigid fit to them alone slid the hand along the camera rays (docs/TRACKER.md), so the level
+    // holds each tip's depth where it started and moves the hand across the image only as far as the
+    // tips ask
+    use mlfm_tracker::{Tracker, TrackerParams};
+    let synth = Synth::new(&SynthParams { text: "hello".into(), seed: 1, ..SynthParams::default() }).unwrap();
+    let model = mlfm_models::HandModel::new(&mlfm_kinematics::HandShape::default()).unwrap();
+    let mut clean = mlfm_models::DepthImage::default();
+    let mut along_ray = |held: bool| {
+        let params = TrackerParams { skeletal_holds_depth: held, ..TrackerParams::default() };
+        let mut tracker = Tracker::new(model.clone(), synth.camera, params.clone());
+        let mut extractor = mlfm_features::FeatureExtractor::new(params.features.clone());
+        let (mut start_error, mut fitted_error, mut n) = (0.0, 0.0, 0);
+        for i in (12..synth.len()).step_by(4) {
+            let depth = synth.render_frame(i, &mut clean);
+            let features = extractor.extract(&depth, &synth.camera).unwrap();
+            let start = synth.poses[i - 3];
+            let truth = synth.frames(i).fingertips;
+            let before = model.kinematics.forward(&start).fingertips;
+            if (0..5).map(|k| before[k].distance(truth[k])).sum::<f64>() / 5.0 > 12.0 {
+                continue; // a glide between keys: too far for the tips' pairing to say much
+            }
+            let (levels, _) = tracker.fit_levels_from(&features, &depth, &start, [16, 0, 0]);
+            let after = model.kinematics.forward(&levels[0]).fingertips;
+            for k in 0..5 {
+                let ray = truth[k].normalize();
+                start_error += (before[k] - truth[k]).dot(ray).abs();
+                fitted_error += (after[k] - truth[k]).dot(ray).abs();
+            }
+            n += 5;
+        }
+        assert!(n >= 20, "{n} tips");
+        (start_error / n as f64, fitted_error / n as f64)
+    };
+    let (start, held) = along_ray(true);
+    let (_, free) = along_ray(false);
+    assert!(held < start + 1.5, "held: {start:.1} → {held:.1} mm along the rays");
+    assert!(free > held + 3.0, "free: {start:.1} → {free:.1} mm, held {held:.1} mm");
+}
