@@ -209,7 +209,10 @@ pub(crate) fn soak(frames: usize, threads: usize, picture: &Path) -> Result<()> 
     // the model and estimating the hand's length, is not a frame's): the work the program does,
     // which a shared host's load does not change the way it changes the wall clock
     let cpu_ms = |a: usize, b: usize| Some((cpu_at(&cpu, b)? - cpu_at(&cpu, a)?) * 1e3 / (b - a) as f64);
-    let (cpu_first, cpu_last) = (cpu_ms(1, 1000), cpu_ms(frames - 1000, frames.saturating_sub(1)));
+    // the last window ends at the last frame sampled: the run can end between two samples, and
+    // there is nothing to interpolate beyond the last one
+    let sampled = cpu.last().map_or(frames, |s| s.0).min(frames.saturating_sub(1));
+    let (cpu_first, cpu_last) = (cpu_ms(1, 1000), cpu_ms(sampled.saturating_sub(1000), sampled));
     let cpu_change = cpu_first.zip(cpu_last).map(|(a, b)| (b - a) / a);
     // each window's median frame time over the median reference time measured while it ran: the
     // program's time relative to what the host gave a thread then
