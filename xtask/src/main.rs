@@ -294,11 +294,6 @@ fn figures(out: &Path) -> Result<()> {
     for v in mlfm.iter_mut().chain(single.iter_mut()) {
         *v /= frames.max(1) as f64;
     }
-    // each curve at the iterations it actually ran
-    let mlfm_iterations = |k: usize| {
-        let q = levels_budget(k);
-        3 * q + q.div_ceil(2)
-    };
     for (b, k) in budgets.iter().enumerate() {
         println!(
             "{{\"iterations\": {k}, \"mlfm_iterations\": {}, \"mlfm_fingertip_mm\": {:.3}, \"polygon_only_fingertip_mm\": {:.3}}}",
@@ -334,6 +329,13 @@ fn figures(out: &Path) -> Result<()> {
 /// polygon levels q each, the polygon level's rigid stage q / 2 (rounded up) before them, 3.5 q ≤ k.
 fn levels_budget(k: usize) -> usize {
     (2 * k / 7).max(1)
+}
+
+/// The SCG iterations MLFM runs in all at a budget of `k` (see [`levels_budget`]): each curve is
+/// drawn at the iterations it actually ran.
+fn mlfm_iterations(k: usize) -> usize {
+    let q = levels_budget(k);
+    3 * q + q.div_ceil(2)
 }
 
 /// docs/RESULTS.md from a suite run (written by `regress --update`), with the first case's success curve.

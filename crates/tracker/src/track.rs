@@ -607,7 +607,7 @@ impl MultiLevel<'_> {
             self.free_pairs.clear();
             for o in &self.outline {
                 // over the band the surface may be the finger's own last millimetres
-                if let (Some(plane), Some(h)) = (self.plane, self.measured_height(o.pixel))
+                if let (Some(plane), Some((_, h))) = (self.plane, self.measured_at(o.pixel))
                     && self.within_band(plane.height(o.position), h)
                 {
                     continue;
@@ -819,8 +819,9 @@ impl MultiLevel<'_> {
         }
     }
 
-    /// The height over the plane of the point measured at the pixel nearest `pixel`, if any.
-    fn measured_height(&self, pixel: DVec2) -> Option<f64> {
+    /// The depth measured at the pixel `pixel` falls in (pixel centres at whole coordinates) and the
+    /// height of that point over the plane, if there is a measurement and a plane.
+    fn measured_at(&self, pixel: DVec2) -> Option<(f64, f64)> {
         let (plane, c) = (self.plane?, self.camera);
         if !(pixel.x >= -0.5 && pixel.y >= -0.5) {
             return None;
@@ -830,7 +831,7 @@ impl MultiLevel<'_> {
             return None;
         }
         let d = self.depth.get(row * c.width + u).copied().unwrap_or(0) as f64;
-        (d > 0.0).then(|| plane.height(c.unproject(u as f64, row as f64, d)))
+        (d > 0.0).then(|| (d, plane.height(c.unproject(u as f64, row as f64, d))))
     }
 
     /// Whether a model point `model_height` over the plane may be what a pixel measured at `measured`
@@ -881,17 +882,10 @@ impl MultiLevel<'_> {
             if *k == u32::MAX {
                 continue;
             }
-            // the pixel the vertex projects into (pixel centres at whole coordinates)
-            let px = c.project(v[*k as usize]);
-            let (u, row) = ((px.x + 0.5) as usize, (px.y + 0.5) as usize);
-            if u >= c.width || row >= c.height || !z.is_finite() {
+            if !z.is_finite() {
                 continue;
             }
-            let d = self.depth.get(row * c.width + u).copied().unwrap_or(0) as f64;
-            if d <= 0.0 {
-                continue;
-            }
-            let h = plane.height(c.unproject(u as f64, row as f64, d));
+            let Some((d, h)) = self.measured_at(c.project(v[*k as usize])) else { continue };
             if h > self.above_plane_mm || self.within_band(plane.height(v[*k as usize]), h) {
                 self.depth_pairs.push((*k, d));
             }
