@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use glam::DVec3;
-use mlfm_kinematics::{Finger, HandPose, HandShape, PinholeCamera, Side};
+use mlfm_kinematics::{Bone, Finger, HandPose, HandShape, PinholeCamera, Side};
 use mlfm_models::{HandModel, SilhouetteParams, visible_silhouette_into};
 
 use crate::keyboard::{DetectorParams, KeyDetector, KeyPress, Keyboard, character_error_rate, knuckles, typed_text};
@@ -28,6 +28,12 @@ pub struct TrackOptions {
     /// Hand breadth (mm, across the knuckles) with a given length; `None`: in the default proportion
     /// to it (84 / 189). Without a length it is not used.
     pub hand_breadth_mm: Option<f64>,
+    /// A measured hand (every bone length and the palm layout, e.g. from a calibration); when given,
+    /// it replaces the length, breadth and their estimate, and its side must be `side`.
+    pub hand_shape: Option<HandShape>,
+    /// Estimate the metacarpal lengths of index to little from the first frames
+    /// ([`estimate_finger_lengths`]) on top of the hand's length; not with a given `hand_shape`.
+    pub finger_lengths: bool,
     /// Write an overlay PNG every this many frames (0 = none).
     pub overlay_every: usize,
     /// Tracker settings.
@@ -48,6 +54,8 @@ impl Default for TrackOptions {
             side: Side::Right,
             hand_length_mm: None,
             hand_breadth_mm: None,
+            hand_shape: None,
+            finger_lengths: true,
             overlay_every: 0,
             params: TrackerParams::default(),
             detector: DetectorParams::default(),
@@ -90,6 +98,8 @@ pub struct TrackSummary {
     /// The hand breadth the model was built with (given, or in the default proportion to the length;
     /// mm).
     pub hand_breadth_mm: f64,
+    /// The shape the model was built with (given, or estimated: written to `hand_shape.json`).
+    pub hand_shape: Option<HandShape>,
 }
 
 /// The median of a stream of positive durations in fixed memory: counts in logarithmic bins 0.5 %
@@ -229,6 +239,98 @@ fn parabola_vertex(tried: &[(f64, f64)], best: f64) -> f64 {
     vertex.clamp(a, c)
 }
 
+/// How many of a sequence's first frames the hand's estimates read.
+pub const ESTIMATE_FRAMES: usize = 40;
+
+/// One finger's estimate of [`estimate_finger_lengths`]: the factor on its metacarpal's length and
+/// the mean fit scores at 1 − δ, 1 and 1 + δ.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoneFit {
+    /// The finger.
+    pub finger: Finger,
+    /// The factor applied to the metacarpal's length.
+    pub factor: f64,
+    /// Mean [`Tracker::fit_score`] at the three factors tried (mm).
+    pub scores: [f64; 3],
+}
+
+/// Estimates the metacarpal lengths of index to little from the first frames, on top of `shape`
+/// (the hand's length): where the knuckles sit along the palm. The frames are tracked with `shape`,
+/// and every third frame with a fit is fitted again by the polygon level from that fit's pose with
+/// models whose one finger has its metacarpal δ = 5 % shorter and longer. Each finger's factor is
+/// the least of the parabola through the three mean fit scores ([`Tracker::fit_score`]), kept
+/// within 1 ± δ (the better end where the three do not curve upward). The thumb and the phalanges
+/// are left in the published proportions: their scores did not agree with the generator's truth
+/// (docs/TRACKER.md, "The hand's proportions"). Returns the shape and what each finger scored.
+pub fn estimate_finger_lengths(
+    frames: &[Vec<u16>],
+    camera: &PinholeCamera,
+    options: &TrackOptions,
+    shape: &HandShape,
+) -> Result<(HandShape, Vec<BoneFit>)> {
+    use rayon::prelude::*;
+    const DELTA: f64 = 0.05;
+    const EVERY: usize = 3;
+    const REFIT_ITERATIONS: usize = 12;
+    const MIN_FRAMES: usize = 4;
+    let mut tracker = Tracker::new(HandModel::new(shape)?, *camera, options.params.clone());
+    let mut kept = Vec::new();
+    for (i, depth) in frames.iter().enumerate() {
+        let Ok(fit) = tracker.track(depth) else { continue };
+        if let (Some(pose), true) = (fit.pose, i % EVERY == 0) {
+            kept.push((depth, fit.features, pose));
+        }
+    }
+    if kept.len() < MIN_FRAMES {
+        return Ok((*shape, Vec::new()));
+    }
+    let fingers = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little];
+    let with_metacarpal = |base: &HandShape, finger: Finger, factor: f64| -> Result<HandShape> {
+        let mut out = *base;
+        let length = out.fingers[finger.index()].lengths_mm[Bone::Metacarpal.index()];
+        out.set_bone_length(finger, Bone::Metacarpal, length * factor)?;
+        Ok(out)
+    };
+    let mut candidates = vec![*shape];
+    for finger in fingers {
+        for factor in [1.0 - DELTA, 1.0 + DELTA] {
+            candidates.push(with_metacarpal(shape, finger, factor)?);
+        }
+    }
+    // each candidate's score is its own tracker's over the same frames and starts, in parallel
+    let scores: Vec<f64> = candidates
+        .par_iter()
+        .map(|candidate| -> Result<f64> {
+            let mut tracker = Tracker::new(HandModel::new(candidate)?, *camera, options.params.clone());
+            let mut total = 0.0;
+            for (depth, features, pose) in &kept {
+                let (levels, _) = tracker.fit_levels_from(features, depth, pose, [0, 0, REFIT_ITERATIONS]);
+                total += tracker.fit_score(&levels[2], features);
+            }
+            Ok(total / kept.len() as f64)
+        })
+        .collect::<Result<_>>()?;
+    let centre = scores[0];
+    let mut out = *shape;
+    let mut fits = Vec::new();
+    for (i, finger) in fingers.into_iter().enumerate() {
+        let (low, high) = (scores[1 + 2 * i], scores[2 + 2 * i]);
+        let curvature = low - 2.0 * centre + high;
+        let factor = if !(low.is_finite() && centre.is_finite() && high.is_finite()) {
+            1.0
+        } else if curvature > 0.0 {
+            (1.0 + DELTA * (low - high) / (2.0 * curvature)).clamp(1.0 - DELTA, 1.0 + DELTA)
+        } else if low < high {
+            1.0 - DELTA
+        } else {
+            1.0 + DELTA
+        };
+        out = with_metacarpal(&out, finger, factor)?;
+        fits.push(BoneFit { finger, factor, scores: [low, centre, high] });
+    }
+    Ok((out, fits))
+}
+
 /// A keyboard placed under the hand's rest position when the sequence has none: on the fitted typing
 /// surface, key J under the index fingertip, rows along the hand's breadth (toward the little finger
 /// for a right hand), the typist behind the wrist.
@@ -293,22 +395,38 @@ pub fn track_sequence(
 ) -> Result<TrackSummary> {
     let seq = Sequence::open(seq_dir)?;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    let hand_length_mm = match options.hand_length_mm {
-        Some(l) => l,
-        None => {
-            let mut frames = Vec::new();
-            for n in seq.frames.iter().take(40) {
-                if let Ok(depth) = seq.read_depth(*n) {
-                    frames.push(depth);
-                }
-            }
-            estimate_hand_length(&frames, &seq.camera, options)?.0
-        }
+    if let Some(shape) = &options.hand_shape {
+        shape.validate()?;
+        anyhow::ensure!(
+            shape.side == options.side,
+            "the hand shape is a {} hand, the tracking is asked for a {} one",
+            shape.side.name(),
+            options.side.name()
+        );
+    }
+    // the first frames, read once for the estimates
+    let first_frames = || -> Vec<Vec<u16>> {
+        seq.frames.iter().take(ESTIMATE_FRAMES).filter_map(|n| seq.read_depth(*n).ok()).collect()
     };
-    let shape = match (options.hand_length_mm, options.hand_breadth_mm) {
-        (Some(length), Some(breadth)) => HandShape::from_dimensions(options.side, length, breadth)?,
+    let mut frames: Option<Vec<Vec<u16>>> = None;
+    let hand_length_mm = match (options.hand_length_mm, &options.hand_shape) {
+        (_, Some(shape)) => shape.hand_length_mm,
+        (Some(l), None) => l,
+        (None, None) => estimate_hand_length(frames.get_or_insert_with(first_frames), &seq.camera, options)?.0,
+    };
+    let mut shape = match (options.hand_length_mm, options.hand_breadth_mm, &options.hand_shape) {
+        (_, _, Some(shape)) => *shape,
+        (Some(length), Some(breadth), None) => HandShape::from_dimensions(options.side, length, breadth)?,
         _ => hand_shape(options.side, hand_length_mm)?,
     };
+    if options.finger_lengths && options.hand_shape.is_none() {
+        shape = estimate_finger_lengths(frames.get_or_insert_with(first_frames), &seq.camera, options, &shape)?.0;
+    }
+    drop(frames);
+    write_whole(
+        &out.join("hand_shape.json"),
+        &(serde_json::to_string_pretty(&shape).context("the hand shape")? + "\n"),
+    )?;
     let hand_breadth_mm = shape.hand_breadth_mm;
     let model = HandModel::new(&shape)?;
     let mut tracker = Tracker::new(model, seq.camera, options.params.clone());
@@ -483,6 +601,7 @@ pub fn track_sequence(
     summary.recoveries = initialised.saturating_sub(1);
     summary.hand_length_mm = hand_length_mm;
     summary.hand_breadth_mm = hand_breadth_mm;
+    summary.hand_shape = Some(shape);
     summary.mean_error_mm = error_sum / error_count.max(1) as f64;
     summary.median_ms = stages[4].median();
     summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]

@@ -100,12 +100,39 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
     }
     // a given length alone: the breadth in the default proportion; with a breadth, that breadth
     let (_, stdout, _) = mlfm(&["track", s(&seq), "--out", s(&dir.join("o7")), "--hand-length", "189"]);
-    assert!(stdout.contains("hand 189 × 84 mm (length given, breadth in proportion)"), "{stdout}");
+    assert!(stdout.contains("hand 189 × 84 mm (length given, breadth in proportion; metacarpals"), "{stdout}");
+    // the shape it tracked with, written and read back: the same model, nothing estimated
+    let written = dir.join("o7").join("hand_shape.json");
+    let (ok, stdout, stderr) = mlfm(&["track", s(&seq), "--out", s(&dir.join("o8")), "--hand-shape", s(&written)]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("(the shape given;"), "{stdout}");
+    let read = |p: &Path| serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(p).unwrap()).unwrap();
+    assert_eq!(read(&written), read(&dir.join("o8").join("hand_shape.json")));
+    // bad shapes: a clear error naming the file
+    let bad = dir.join("bad_shape.json");
+    fails_with(&["track", s(&seq), "--out", s(&dir.join("o9")), "--hand-shape", s(&bad)], &["bad_shape.json", "read"]);
+    std::fs::write(&bad, r#"{"side": "right", "hand_length_mm": 189}"#).unwrap();
+    fails_with(
+        &["track", s(&seq), "--out", s(&dir.join("o9")), "--hand-shape", s(&bad)],
+        &["bad_shape.json", "not a hand shape"],
+    );
+    let mut shape = read(&written);
+    shape["fingers"][1]["lengths_mm"][2] = serde_json::json!(-4.0);
+    std::fs::write(&bad, shape.to_string()).unwrap();
+    fails_with(&["track", s(&seq), "--out", s(&dir.join("o9")), "--hand-shape", s(&bad)], &["bad_shape.json", "index"]);
+    fails_with(
+        &["track", s(&seq), "--out", s(&dir.join("o9")), "--hand-shape", s(&written), "--hand", "left"],
+        &["right hand", "left"],
+    );
+    // a usage error (clap's exit code 2)
+    let (ok, _, stderr) =
+        mlfm(&["track", s(&seq), "--out", s(&dir.join("o9")), "--hand-shape", s(&written), "--hand-length", "189"]);
+    assert!(!ok && stderr.contains("--hand-length"), "{stderr}");
     let breadth = format!("{:.1}", synth.shape.hand_breadth_mm);
     let (ok, stdout, stderr) =
         mlfm(&["track", s(&seq), "--out", s(&dir.join("o5")), "--hand-length", &length, "--hand-breadth", &breadth]);
     assert!(ok, "{stderr}");
-    assert!(stdout.contains(&format!("× {:.0} mm (given)", synth.shape.hand_breadth_mm)), "{stdout}");
+    assert!(stdout.contains(&format!("× {:.0} mm (given;", synth.shape.hand_breadth_mm)), "{stdout}");
     fails_with(&["track", s(&seq), "--out", s(&dir.join("o6")), "--hand-breadth", "84"], &["--hand-length"]);
     fails_with(
         &["track", s(&seq), "--out", s(&dir.join("o6")), "--hand-length", "189", "--hand-breadth=-3"],

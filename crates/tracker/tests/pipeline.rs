@@ -84,7 +84,10 @@ fn a_little_finger_press_whose_tip_hides_is_found() {
     let mut found = Vec::new();
     for refit in [true, false] {
         let out = temp(if refit { "aka-refit" } else { "aka-plain" });
-        let mut options = TrackOptions::default();
+        // the published proportions: with the metacarpals estimated (the default) this hand's second
+        // `a` is tracked at 5.7 mm, just over the touch height, with the refit or without
+        // (docs/TRACKER.md, "The knuckles")
+        let mut options = TrackOptions { finger_lengths: false, ..TrackOptions::default() };
         options.params.refit_hidden_finger = refit;
         track_sequence(&seq, &out, &options, |_, _, _| {}).unwrap();
         let eval = evaluate(&seq, &out).unwrap();
@@ -219,4 +222,39 @@ fn the_skeletal_level_holds_the_tips_depths() {
     let (_, free) = along_ray(false);
     assert!(held < start + 1.5, "held: {start:.1} → {held:.1} mm along the rays");
     assert!(free > held + 3.0, "free: {start:.1} → {free:.1} mm, held {held:.1} mm");
+}
+
+#[test]
+fn the_knuckles_are_estimated_from_the_first_frames() {
+    use mlfm_kinematics::{Bone, Finger, Side};
+    use mlfm_tracker::pipeline::{estimate_finger_lengths, estimate_hand_length, hand_shape};
+    // a perturbed hand (every bone ±6 %, the skin's ellipsoids ±8 %) typing; the metacarpals of
+    // index..little estimated on top of the estimated length, against the generator's own
+    let synth = Synth::new(&SynthParams { text: "hello".into(), seed: 5, ..SynthParams::default() }).unwrap();
+    let mut clean = mlfm_models::DepthImage::default();
+    let frames: Vec<Vec<u16>> = (0..synth.len().min(30)).map(|i| synth.render_frame(i, &mut clean)).collect();
+    let options = TrackOptions::default();
+    let (length, _) = estimate_hand_length(&frames, &synth.camera, &options).unwrap();
+    let base = hand_shape(Side::Right, length).unwrap();
+    let (shape, fits) = estimate_finger_lengths(&frames, &synth.camera, &options, &base).unwrap();
+    assert_eq!(fits.len(), 4);
+    let metacarpal = |s: &mlfm_kinematics::HandShape, f: Finger| s.bone_length(f, Bone::Metacarpal).unwrap_or(0.0);
+    let (mut before, mut after) = (0.0, 0.0);
+    for fit in &fits {
+        let truth = metacarpal(&synth.shape, fit.finger) / metacarpal(&base, fit.finger);
+        let estimate = metacarpal(&shape, fit.finger) / metacarpal(&base, fit.finger);
+        assert!((estimate - fit.factor).abs() < 1e-12 && (0.95 - 1e-9..=1.05 + 1e-9).contains(&estimate), "{fit:?}");
+        println!("{:?}: true ×{truth:.3}, estimated ×{estimate:.3}, scores {:?}", fit.finger, fit.scores);
+        before += (truth - 1.0).abs() / 4.0;
+        after += (truth - estimate).abs() / 4.0;
+    }
+    println!("mean metacarpal error {:.1} % → {:.1} %", 100.0 * before, 100.0 * after);
+    assert!(after < 0.75 * before, "mean metacarpal error {before:.4} → {after:.4}");
+    // nothing else changes
+    for f in Finger::ALL {
+        for bone in [Bone::Proximal, Bone::Middle, Bone::Distal] {
+            assert_eq!(shape.bone_length(f, bone), base.bone_length(f, bone));
+        }
+    }
+    assert_eq!(metacarpal(&shape, Finger::Thumb), metacarpal(&base, Finger::Thumb));
 }

@@ -63,6 +63,15 @@ enum Command {
         /// Hand breadth in mm (across the knuckles), with --hand-length; default: 84/189 of the length.
         #[arg(long)]
         hand_breadth: Option<f64>,
+        /// A measured hand: a JSON file of the model's shape (side, length, breadth and every finger's
+        /// base, direction and bone lengths, docs/CONVENTIONS.md), or an object holding one under
+        /// "shape" (the generator's synth.json); replaces --hand-length and --hand-breadth.
+        #[arg(long, conflicts_with_all = ["hand_length", "hand_breadth"])]
+        hand_shape: Option<PathBuf>,
+        /// Keep the published proportions of the fingers' bones: no estimate of the metacarpals'
+        /// lengths from the first frames (docs/TRACKER.md).
+        #[arg(long)]
+        fixed_proportions: bool,
         /// Write an overlay PNG every N frames (0: none).
         #[arg(long, default_value_t = 0)]
         overlay: usize,
@@ -202,13 +211,22 @@ fn run(cli: Cli) -> Result<()> {
             hand,
             hand_length,
             hand_breadth,
+            hand_shape,
+            fixed_proportions,
             overlay,
             no_timings,
             threads,
             fill_dropouts_mm,
         } => {
             anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
-            let mut options = TrackOptions { timings: !no_timings, threads, ..TrackOptions::default() };
+            let hand_shape = hand_shape.as_deref().map(read_hand_shape).transpose()?;
+            let mut options = TrackOptions {
+                timings: !no_timings,
+                threads,
+                hand_shape,
+                finger_lengths: !fixed_proportions,
+                ..TrackOptions::default()
+            };
             fill_parameter(fill_dropouts_mm)?.apply(&mut options.params.features.segment);
             track(&seq, &out, &hand, (hand_length, hand_breadth), overlay, options)
         }
@@ -298,17 +316,21 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
             (captures.into_iter().map(|c| c.1).collect(), shown)
         }
     };
-    // the hand's size from its first frames, as `mlfm track` does
-    let first: Vec<Vec<u16>> = frames.iter().take(8).cloned().collect();
+    // the hand's size and its knuckles from its first frames, as `mlfm track` does
+    let first: Vec<Vec<u16>> = frames.iter().take(mlfm_tracker::pipeline::ESTIMATE_FRAMES).cloned().collect();
     let t = Instant::now();
     let options = mlfm_tracker::pipeline::TrackOptions::default();
     let (length, _) = mlfm_tracker::pipeline::estimate_hand_length(&first, &synth.camera, &options)?;
+    let base = mlfm_tracker::pipeline::hand_shape(Side::Right, length)?;
+    let (shape, fits) = mlfm_tracker::pipeline::estimate_finger_lengths(&first, &synth.camera, &options, &base)?;
+    let factors: Vec<String> = fits.iter().map(|f| format!("{:.3}", f.factor)).collect();
     out!(
-        "hand length estimated {length:.0} mm in {:.1} s (the generating hand: {:.0} mm)",
+        "hand length estimated {length:.0} mm, metacarpals of index..little × {} in {:.1} s (the generating hand: {:.0} mm)",
+        factors.join(" "),
         t.elapsed().as_secs_f64(),
         synth.shape.hand_length_mm
     );
-    let model = HandModel::new(&mlfm_tracker::pipeline::hand_shape(Side::Right, length)?)?;
+    let model = HandModel::new(&shape)?;
     let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
     let mut detector = KeyDetector::new(synth.keyboard, DetectorParams::default());
     let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
@@ -523,6 +545,19 @@ fn fill_parameter(mm: Option<f64>) -> Result<Fill> {
     Ok(Fill(mm))
 }
 
+/// A hand shape from a JSON file: the shape itself, or an object holding it under "shape".
+fn read_hand_shape(path: &Path) -> Result<mlfm_kinematics::HandShape> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let value = value.get("shape").cloned().unwrap_or(value);
+    let shape: mlfm_kinematics::HandShape = serde_json::from_value(value).with_context(|| {
+        format!("{}: not a hand shape (side, hand_length_mm, hand_breadth_mm, fingers)", path.display())
+    })?;
+    shape.validate().with_context(|| format!("{}: not a valid hand shape", path.display()))?;
+    Ok(shape)
+}
+
 /// `mlfm track`.
 fn track(
     seq: &Path,
@@ -552,6 +587,8 @@ fn track(
         overlay_every: overlay,
         ..options
     };
+    let shape_given = options.hand_shape.is_some();
+    let proportions_estimated = options.finger_lengths && !shape_given;
     let terminal = std::io::stderr().is_terminal();
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
@@ -586,15 +623,31 @@ fn track(
         stages.join(", "),
         if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
     );
+    let metacarpals = match (&summary.hand_shape, proportions_estimated) {
+        (Some(shape), true) => {
+            let default =
+                mlfm_kinematics::HandShape::from_dimensions(side, shape.hand_length_mm, shape.hand_breadth_mm)?;
+            let factors: Vec<String> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
+                .iter()
+                .map(|f| {
+                    format!("{:.3}", shape.fingers[f.index()].lengths_mm[0] / default.fingers[f.index()].lengths_mm[0])
+                })
+                .collect();
+            format!("; metacarpals of index..little × {} estimated", factors.join(" "))
+        }
+        _ => String::new(),
+    };
     out!(
-        "hand {:.0} × {:.0} mm ({})",
+        "hand {:.0} × {:.0} mm ({}{metacarpals}; {})",
         summary.hand_length_mm,
         summary.hand_breadth_mm,
         match (hand_length, hand_breadth) {
+            _ if shape_given => "the shape given",
             (None, _) => "length estimated from the first frames, breadth in proportion",
             (Some(_), None) => "length given, breadth in proportion",
             (Some(_), Some(_)) => "given",
-        }
+        },
+        out.join("hand_shape.json").display()
     );
     out!("typed: {:?} (word-corrected: {:?})", summary.text, summary.corrected_text);
     out!("wrote {}", out.display());
