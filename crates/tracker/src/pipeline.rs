@@ -259,9 +259,10 @@ pub struct BoneFit {
 /// and every third frame with a fit is fitted again by the polygon level from that fit's pose with
 /// models whose one finger has its metacarpal δ = 5 % shorter and longer. Each finger's factor is
 /// the least of the parabola through the three mean fit scores ([`Tracker::fit_score`]), kept
-/// within 1 ± δ (the better end where the three do not curve upward). The thumb and the phalanges
-/// are left in the published proportions: their scores did not agree with the generator's truth
-/// (docs/TRACKER.md, "The hand's proportions"). Returns the shape and what each finger scored.
+/// within 1 ± δ (the better end where the three do not curve upward; unlike [`parabola_vertex`],
+/// which keeps an end that scores least, the vertex counts wherever it falls in the range). The
+/// thumb and the phalanges are left in the published proportions: their scores did not agree with
+/// the generator's truth (docs/TRACKER.md, "The knuckles"). Returns the shape and what each finger scored.
 pub fn estimate_finger_lengths(
     frames: &[Vec<u16>],
     camera: &PinholeCamera,
