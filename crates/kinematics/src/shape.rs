@@ -187,8 +187,16 @@ impl HandShape {
         Ok(())
     }
 
-    /// Checks every number: finite, lengths within 1–200 mm, unit metacarpal directions.
+    /// Checks every number: finite, the hand's length within 80–350 mm and breadth within 40–160 mm
+    /// (as [`HandShape::from_dimensions`] takes them), bone lengths within 1–200 mm, unit metacarpal
+    /// directions.
     pub fn validate(&self) -> Result<(), Error> {
+        if !(80.0..=350.0).contains(&self.hand_length_mm) {
+            return Err(Error::HandSize { what: "hand length", value: self.hand_length_mm, min: 80.0, max: 350.0 });
+        }
+        if !(40.0..=160.0).contains(&self.hand_breadth_mm) {
+            return Err(Error::HandSize { what: "hand breadth", value: self.hand_breadth_mm, min: 40.0, max: 160.0 });
+        }
         for (finger, shape) in Finger::ALL.iter().zip(&self.fingers) {
             for bone in [Bone::Metacarpal, Bone::Proximal, Bone::Middle, Bone::Distal] {
                 if *finger == Finger::Thumb && bone == Bone::Middle {
@@ -257,5 +265,10 @@ mod tests {
         assert!(s.set_bone_length(Finger::Thumb, Bone::Middle, 20.0).is_err());
         assert!(s.set_bone_length(Finger::Index, Bone::Distal, -1.0).is_err());
         assert!(s.set_bone_length(Finger::Index, Bone::Distal, 21.0).is_ok());
+        // a shape read from a file: its overall size is checked too
+        for (length, breadth) in [(f64::NAN, 84.0), (189.0, f64::INFINITY), (10.0, 84.0), (189.0, 0.0)] {
+            let shape = HandShape { hand_length_mm: length, hand_breadth_mm: breadth, ..HandShape::default() };
+            assert!(shape.validate().is_err(), "{length} × {breadth}");
+        }
     }
 }
