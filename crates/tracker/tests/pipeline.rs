@@ -258,3 +258,43 @@ fn the_knuckles_are_estimated_from_the_first_frames() {
     }
     assert_eq!(metacarpal(&shape, Finger::Thumb), metacarpal(&base, Finger::Thumb));
 }
+
+#[test]
+fn a_left_hand_is_tracked_as_the_mirror_image_of_a_right_one() {
+    use mlfm_kinematics::Side;
+    use mlfm_tracker::pipeline::{estimate_finger_lengths, estimate_hand_length, hand_shape};
+    use mlfm_tracker::{Tracker, TrackerParams};
+    // the generator types with a right hand; its frames mirrored left to right (and the principal
+    // point with them) show a left hand, whose truth is the right one's with x negated
+    let synth = Synth::new(&SynthParams { text: "hij".into(), seed: 2, ..SynthParams::default() }).unwrap();
+    let mut clean = mlfm_models::DepthImage::default();
+    let right: Vec<Vec<u16>> = (0..synth.len()).map(|i| synth.render_frame(i, &mut clean)).collect();
+    let w = synth.camera.width;
+    let mut mirrored_camera = synth.camera;
+    mirrored_camera.cx = (w - 1) as f64 - synth.camera.cx;
+    let left: Vec<Vec<u16>> =
+        right.iter().map(|d| d.chunks(w).flat_map(|row| row.iter().rev().copied()).collect()).collect();
+    let mut means = Vec::new();
+    for (side, frames, camera) in [(Side::Right, &right, synth.camera), (Side::Left, &left, mirrored_camera)] {
+        let options = TrackOptions { side, ..TrackOptions::default() };
+        let (length, _) = estimate_hand_length(frames, &camera, &options).unwrap();
+        let (shape, _) =
+            estimate_finger_lengths(frames, &camera, &options, &hand_shape(side, length).unwrap()).unwrap();
+        let mut tracker = Tracker::new(mlfm_models::HandModel::new(&shape).unwrap(), camera, TrackerParams::default());
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (i, depth) in frames.iter().enumerate() {
+            let fit = tracker.track(depth).unwrap();
+            let Some(tips) = fit.fingertips else { continue };
+            for (tip, truth) in tips.iter().zip(synth.frames(i).fingertips) {
+                let truth = if side == Side::Left { glam::DVec3::new(-truth.x, truth.y, truth.z) } else { truth };
+                sum += tip.distance(truth);
+                n += 1;
+            }
+        }
+        assert!(n >= 5 * frames.len() * 9 / 10, "{side:?}: {n} tips tracked of {}", 5 * frames.len());
+        println!("{side:?}: hand length {length:.1} mm, fingertip mean {:.2} mm", sum / n as f64);
+        means.push(sum / n as f64);
+    }
+    // the same images up to the mirror: the same accuracy, to the tracker's chaos
+    assert!(means[1] < 6.0 && (means[1] - means[0]).abs() < 1.5, "right / left fingertip means {means:?}");
+}
