@@ -116,7 +116,11 @@ fn draw_text(img: &mut image::RgbImage, x: i64, y: i64, text: &str, scale: i64) 
 }
 
 fn label(v: f64) -> String {
-    if (v - v.round()).abs() < 1e-9 { format!("{}", v.round() as i64) } else { format!("{v:.1}") }
+    if (v - v.round()).abs() < 1e-9 {
+        return format!("{}", v.round() as i64);
+    }
+    // one decimal, or two where one would round the tick
+    if (v * 10.0 - (v * 10.0).round()).abs() < 1e-9 { format!("{v:.1}") } else { format!("{v:.2}") }
 }
 
 impl LinePlot {
@@ -212,6 +216,13 @@ impl LinePlot {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_keep_the_decimals_they_need() {
+        for (v, text) in [(1.0, "1"), (-2.0, "-2"), (0.5, "0.5"), (0.93, "0.93"), (-0.04, "-0.04"), (9.917, "9.92")] {
+            assert_eq!(label(v), text);
+        }
+    }
 
     fn dark(img: &image::RgbImage, x: std::ops::Range<u32>, y: std::ops::Range<u32>) -> usize {
         y.flat_map(|y| x.clone().map(move |x| (x, y))).filter(|(x, y)| img.get_pixel(*x, *y).0 == [0, 0, 0]).count()
