@@ -100,6 +100,8 @@ pub struct TrackSummary {
     pub hand_breadth_mm: f64,
     /// The shape the model was built with (given, or estimated: written to `hand_shape.json`).
     pub hand_shape: Option<HandShape>,
+    /// What the metacarpals' estimate found ([`estimate_finger_lengths`]); empty when it did not run.
+    pub finger_fits: Vec<BoneFit>,
 }
 
 /// The median of a stream of positive durations in fixed memory: counts in logarithmic bins 0.5 %
@@ -420,8 +422,10 @@ pub fn track_sequence(
         (Some(length), Some(breadth), None) => HandShape::from_dimensions(options.side, length, breadth)?,
         _ => hand_shape(options.side, hand_length_mm)?,
     };
+    let mut finger_fits = Vec::new();
     if options.finger_lengths && options.hand_shape.is_none() {
-        shape = estimate_finger_lengths(frames.get_or_insert_with(first_frames), &seq.camera, options, &shape)?.0;
+        (shape, finger_fits) =
+            estimate_finger_lengths(frames.get_or_insert_with(first_frames), &seq.camera, options, &shape)?;
     }
     drop(frames);
     write_whole(
@@ -603,6 +607,7 @@ pub fn track_sequence(
     summary.hand_length_mm = hand_length_mm;
     summary.hand_breadth_mm = hand_breadth_mm;
     summary.hand_shape = Some(shape);
+    summary.finger_fits = finger_fits;
     summary.mean_error_mm = error_sum / error_count.max(1) as f64;
     summary.median_ms = stages[4].median();
     summary.stage_median_ms = ["features", "skeletal", "ellipsoid", "polygon", "total"]

@@ -588,7 +588,6 @@ fn track(
         ..options
     };
     let shape_given = options.hand_shape.is_some();
-    let proportions_estimated = options.finger_lengths && !shape_given;
     let terminal = std::io::stderr().is_terminal();
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
@@ -623,19 +622,11 @@ fn track(
         stages.join(", "),
         if summary.keyboard_estimated { " (no keyboard.json: keyboard placed under the hand)" } else { "" }
     );
-    let metacarpals = match (&summary.hand_shape, proportions_estimated) {
-        (Some(shape), true) => {
-            let default =
-                mlfm_kinematics::HandShape::from_dimensions(side, shape.hand_length_mm, shape.hand_breadth_mm)?;
-            let factors: Vec<String> = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
-                .iter()
-                .map(|f| {
-                    format!("{:.3}", shape.fingers[f.index()].lengths_mm[0] / default.fingers[f.index()].lengths_mm[0])
-                })
-                .collect();
-            format!("; metacarpals of index..little × {} estimated", factors.join(" "))
-        }
-        _ => String::new(),
+    let metacarpals = if summary.finger_fits.is_empty() {
+        String::new()
+    } else {
+        let factors: Vec<String> = summary.finger_fits.iter().map(|f| format!("{:.3}", f.factor)).collect();
+        format!("; metacarpals of index..little × {} estimated", factors.join(" "))
     };
     out!(
         "hand {:.0} × {:.0} mm ({}{metacarpals}; {})",
