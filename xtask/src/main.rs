@@ -54,6 +54,10 @@ enum Task {
         /// Mean speed of the hand's glides between keys (mm/s).
         #[arg(long, default_value_t = 600.0)]
         glide_speed: f64,
+        /// The depth camera: an Open3D intrinsics JSON like a sequence's camera.json (another
+        /// sensor's size and focal lengths); default the 640×480 camera, fx = fy = 575 px
+        #[arg(long)]
+        camera: Option<PathBuf>,
     },
     /// Generate the fixed suite (target/mlfm-suite), track it, compare with xtask/baseline.jsonl.
     Regress {
@@ -112,7 +116,20 @@ fn run(cli: Cli) -> Result<()> {
         Task::Bench => bench(),
         Task::Soak { frames, threads, out } => soak::soak(frames, threads, &out),
         Task::Figures { out } => figures(&out),
-        Task::Synth { text, out, seed, noise, hand_scale, ranging, kind, sigma, holes, crossing_arm, glide_speed } => {
+        Task::Synth {
+            text,
+            out,
+            seed,
+            noise,
+            hand_scale,
+            ranging,
+            kind,
+            sigma,
+            holes,
+            crossing_arm,
+            glide_speed,
+            camera,
+        } => {
             let Some(kind) = MotionKind::parse(&kind) else {
                 bail!("--kind must be typing, static, wave, occlusion, absent or fist, got {kind:?}");
             };
@@ -131,6 +148,10 @@ fn run(cli: Cli) -> Result<()> {
                 holes,
                 crossing_arm,
                 glide_mm_s: glide_speed,
+                camera: match &camera {
+                    Some(path) => mlfm_features::read_camera_json(path)?,
+                    None => mlfm_kinematics::PinholeCamera::vga(),
+                },
                 ..SynthParams::default()
             };
             let synth = Synth::new(&params).map_err(anyhow::Error::msg)?;

@@ -9,9 +9,9 @@
 //! and middle ±2.5°, ring ±5°, little ±7.5°; the tracker's prior prefers none), and the forearm is an
 //! extra ellipsoid the tracker's model does not have.
 //!
-//! **Scene.** Camera 640×480, fx = fy = 575 px; the desk 450–550 mm away along the optical axis,
-//! tilted 15–25° (seeded); the keyboard of the sequence format lies on it, the typist toward the image
-//! bottom, and the forearm leaves through the bottom border.
+//! **Scene.** Camera 640×480, fx = fy = 575 px (or `SynthParams::camera`); the desk 450–550 mm away
+//! along the optical axis, tilted 15–25° (seeded); the keyboard of the sequence format lies on it, the
+//! typist toward the image bottom, and the forearm leaves through the bottom border.
 //!
 //! **Motion** (`kind = typing`): the right hand types the whole layout (finger per column, the left half
 //! mirrored, space with the thumb; [`crate::finger_for_key`]). Per key, 150–300 ms (seeded), longer
@@ -129,6 +129,9 @@ pub struct SynthParams {
     pub crossing_arm: bool,
     /// Mean speed of the hand's glides between keys (mm/s; the peak is 1.5× that).
     pub glide_mm_s: f64,
+    /// The depth camera (default [`PinholeCamera::vga`]); the scene is placed on its optical axis
+    /// whatever its size, so another sensor's intrinsics see the same hand at its own resolution.
+    pub camera: PinholeCamera,
 }
 
 impl Default for SynthParams {
@@ -144,6 +147,7 @@ impl Default for SynthParams {
             holes: 0.0,
             crossing_arm: false,
             glide_mm_s: 600.0,
+            camera: PinholeCamera::vga(),
         }
     }
 }
@@ -229,8 +233,13 @@ impl Synth {
         if types && text.is_empty() {
             return Err("the text to type is empty".into());
         }
+        let camera = params.camera;
+        PinholeCamera::new(camera.width, camera.height, camera.fx, camera.fy, camera.cx, camera.cy)
+            .map_err(|e| format!("the camera: {e}"))?;
+        if camera.width < 64 || camera.height < 48 || camera.width * camera.height > 16_000_000 {
+            return Err(format!("the camera's image must be 64×48 to 16 Mpx, got {}×{}", camera.width, camera.height));
+        }
         let mut rng = Rng::new(params.seed);
-        let camera = PinholeCamera::vga();
         let tilt = rng.range(15.0, 25.0).to_radians();
         let distance = rng.range(450.0, 550.0);
         let up = DVec3::new(0.0, -tilt.sin(), -tilt.cos());

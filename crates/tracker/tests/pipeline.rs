@@ -298,3 +298,59 @@ fn a_left_hand_is_tracked_as_the_mirror_image_of_a_right_one() {
     // the same images up to the mirror: the same accuracy, to the tracker's chaos
     assert!(means[1] < 6.0 && (means[1] - means[0]).abs() < 1.5, "right / left fingertip means {means:?}");
 }
+
+#[test]
+fn another_sensors_camera_is_tracked_as_well_as_the_default_one() {
+    use mlfm_kinematics::{PinholeCamera, Side};
+    use mlfm_tracker::pipeline::{estimate_finger_lengths, estimate_hand_length, hand_shape};
+    use mlfm_tracker::{Tracker, TrackerParams};
+    // a Kinect v2's depth camera (512×424, fx = fy = 365 px): the hand 0.63× as many pixels across as
+    // in the default 640×480 one (fx = 575 px), the same scene and motion
+    let kinect = PinholeCamera::new(512, 424, 365.0, 365.0, 255.5, 211.5).unwrap();
+    let mut means = Vec::new();
+    for camera in [PinholeCamera::vga(), kinect] {
+        let synth = Synth::new(&SynthParams { text: "hij".into(), seed: 2, camera, ..SynthParams::default() }).unwrap();
+        let mut clean = mlfm_models::DepthImage::default();
+        let frames: Vec<Vec<u16>> = (0..synth.len()).map(|i| synth.render_frame(i, &mut clean)).collect();
+        assert_eq!(frames[0].len(), camera.width * camera.height);
+        let options = TrackOptions::default();
+        let (length, _) = estimate_hand_length(&frames, &camera, &options).unwrap();
+        let (shape, _) =
+            estimate_finger_lengths(&frames, &camera, &options, &hand_shape(Side::Right, length).unwrap()).unwrap();
+        let mut tracker = Tracker::new(mlfm_models::HandModel::new(&shape).unwrap(), camera, TrackerParams::default());
+        let (mut sum, mut n) = (0.0, 0usize);
+        for (i, depth) in frames.iter().enumerate() {
+            let Some(tips) = tracker.track(depth).unwrap().fingertips else { continue };
+            for (tip, truth) in tips.iter().zip(synth.frames(i).fingertips) {
+                sum += tip.distance(truth);
+                n += 1;
+            }
+        }
+        assert!(
+            n >= 5 * frames.len() * 9 / 10,
+            "{}×{}: {n} tips tracked of {}",
+            camera.width,
+            camera.height,
+            5 * frames.len()
+        );
+        println!(
+            "{}×{}: hand length {length:.1} mm, fingertip mean {:.2} mm",
+            camera.width,
+            camera.height,
+            sum / n as f64
+        );
+        means.push(sum / n as f64);
+    }
+    assert!(means[1] < 6.0 && means[1] - means[0] < 1.5, "640×480 / 512×424 fingertip means {means:?}");
+}
+
+#[test]
+fn the_generator_refuses_a_camera_it_cannot_render() {
+    use mlfm_kinematics::PinholeCamera;
+    let tiny = PinholeCamera { width: 32, height: 24, ..PinholeCamera::vga() };
+    let e = Synth::new(&SynthParams { camera: tiny, ..SynthParams::default() }).err().unwrap();
+    assert!(e.contains("32×24"), "{e}");
+    let nan = PinholeCamera { fx: f64::NAN, ..PinholeCamera::vga() };
+    let e = Synth::new(&SynthParams { camera: nan, ..SynthParams::default() }).err().unwrap();
+    assert!(e.contains("camera"), "{e}");
+}
