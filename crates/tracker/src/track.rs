@@ -85,8 +85,13 @@ pub struct TrackerParams {
     /// frames takes the worse scores for usual. The count starts again after each restart tried.
     /// `frames` 0: off.
     pub degraded: (f64, usize),
-    /// The motion prediction adds this fraction of the last frame-to-frame change.
+    /// The motion prediction adds this fraction of the last frame-to-frame change of the hand's
+    /// pose (its position and orientation) ...
     pub velocity_damping: f64,
+    /// ... and this fraction of the fingers' joint angles': a finger's stroke reverses within a few
+    /// frames (down to the key, back up), so its last change foretells the next less than the hand's
+    /// glides do (docs/TRACKER.md, "The motion prediction").
+    pub finger_velocity_damping: f64,
     /// A frame whose mean data-to-model distance exceeds this (mm) is re-initialised / lost.
     pub lost_error_mm: f64,
     /// A re-initialisation replaces a suspicious tracked pose only if its data-to-model distance
@@ -157,6 +162,7 @@ impl Default for TrackerParams {
             lost_error_mm: 8.0,
             restart_depth_margin_mm: 1.0,
             velocity_damping: 0.5,
+            finger_velocity_damping: 0.35,
             suspicious_ratio: 2.5,
             degraded: (1.5, 3),
             min_hand_pixels: 1500,
@@ -1183,6 +1189,18 @@ fn is_suspicious(
     suspicious
 }
 
+/// The motion prediction from the last two poses: each parameter goes on by a damped part of its
+/// last change ([`TrackerParams::velocity_damping`] for the hand's pose,
+/// [`TrackerParams::finger_velocity_damping`] for the joints), within the joint limits.
+fn predict(prev: &HandPose, before: &HandPose, params: &TrackerParams, limits: &JointLimits) -> HandPose {
+    let mut p = *prev;
+    for (i, dof) in Dof::ALL.iter().enumerate() {
+        let damping = if dof.is_global() { params.velocity_damping } else { params.finger_velocity_damping };
+        p.0[i] += damping * (prev.0[i] - before.0[i]);
+    }
+    limits.clamp(&p)
+}
+
 /// The per-stream tracker.
 pub struct Tracker {
     model: HandModel,
@@ -1290,13 +1308,7 @@ impl Tracker {
         let (pose, error, status, traces) = match self.previous {
             Some(prev) => {
                 let prediction = match self.before_previous {
-                    Some(pp) => {
-                        let mut p = prev;
-                        for i in 0..DOF_COUNT {
-                            p.0[i] += self.params.velocity_damping * (prev.0[i] - pp.0[i]);
-                        }
-                        self.limits.clamp(&p)
-                    }
+                    Some(pp) => predict(&prev, &pp, &self.params, &self.limits),
                     None => prev,
                 };
                 let (poses, traces) = self.fit_levels(&features, &prediction, &prediction, 1.0, &mut ms);
@@ -1832,6 +1844,28 @@ mod tests {
 
     /// The suspicion rule: a jump well above the stream's usual score at once; a smaller rise only when
     /// it lasts `degraded.1` frames, then counted again from the restart; nothing without five scores.
+    #[test]
+    fn the_fingers_strokes_are_foretold_less_than_the_hands_glides() {
+        let params = TrackerParams::default();
+        let limits = JointLimits::default();
+        let mut before = HandPose::default();
+        before.0[Dof::MiddlePipFlexion.index()] = 0.4;
+        let mut prev = before;
+        prev.set_translation(before.translation() + DVec3::new(10.0, 0.0, 0.0));
+        prev.0[Dof::MiddlePipFlexion.index()] = 0.6;
+        let p = predict(&prev, &before, &params, &limits);
+        let moved = p.translation() - prev.translation();
+        assert!((moved.x - 10.0 * params.velocity_damping).abs() < 1e-12, "{moved}");
+        let bent = p.0[Dof::MiddlePipFlexion.index()] - 0.6;
+        assert!((bent - 0.2 * params.finger_velocity_damping).abs() < 1e-12, "{bent}");
+        assert!(params.finger_velocity_damping < params.velocity_damping);
+        // a prediction stays within the joint limits
+        prev.0[Dof::MiddlePipFlexion.index()] = limits.upper[Dof::MiddlePipFlexion.index()];
+        before.0[Dof::MiddlePipFlexion.index()] = limits.upper[Dof::MiddlePipFlexion.index()] - 0.5;
+        let p = predict(&prev, &before, &params, &limits);
+        assert!(p.0[Dof::MiddlePipFlexion.index()] <= limits.upper[Dof::MiddlePipFlexion.index()]);
+    }
+
     #[test]
     fn a_lasting_rise_of_the_score_is_suspicious() {
         let params = TrackerParams::default();
