@@ -70,7 +70,8 @@ enum Task {
     Heldout {
         /// Which set: 1 (v1–v6, seeds 11–16) or 2 (w1–w6, seeds 41–46, other texts and hands), for
         /// a second opinion on a change that moves one set's figures by a press or two; 3 (x1–x14,
-        /// seeds 51–64): the suite's adverse conditions drawn again, with issue 10's goals.
+        /// seeds 51–64): the suite's adverse conditions drawn again, with issue 10's goals; 4 (p1–p6,
+        /// seeds 71–76): the palm turned over and back, fingertip figures only.
         #[arg(long, default_value_t = 1)]
         set: u8,
     },
@@ -214,12 +215,14 @@ fn heldout(set: u8) -> Result<()> {
         1 => suite::heldout_cases(),
         2 => suite::second_heldout_cases(),
         3 => suite::adverse_heldout_cases(),
-        _ => bail!("--set {set}: there are held-out sets 1, 2 and 3"),
+        4 => suite::palm_turn_cases(),
+        _ => bail!("--set {set}: there are held-out sets 1, 2, 3 and 4"),
     };
     let default = match set {
         1 => "target/mlfm-heldout",
         2 => "target/mlfm-heldout2",
-        _ => "target/mlfm-heldout3",
+        3 => "target/mlfm-heldout3",
+        _ => "target/mlfm-heldout4",
     };
     let dir = std::env::var_os("MLFM_HELDOUT_DIR").map(std::path::PathBuf::from).unwrap_or_else(|| default.into());
     let t = std::time::Instant::now();

@@ -118,6 +118,34 @@ pub(crate) fn adverse_heldout_cases() -> Vec<Case> {
     ]
 }
 
+/// A fourth held-out set (`cargo xtask heldout --set 4`): the palm turned, a hand rolling about its
+/// long axis from palm down to palm up and back (`--kind wave`; seeds 71–76, hands 0.90–1.10×, one
+/// at noise 2). Figures only: the rolling hand grazes the desk, which the generator does not count
+/// as presses, so the keys are not judged.
+pub(crate) fn palm_turn_cases() -> Vec<Case> {
+    let wave = |name, seed, noise, hand_scale| Case {
+        name,
+        params: SynthParams {
+            text: String::new(),
+            seed,
+            noise,
+            hand_scale,
+            kind: MotionKind::Wave,
+            ..SynthParams::default()
+        },
+        adverse: false,
+        stripes: false,
+    };
+    vec![
+        wave("p1", 71, 1, 1.0),
+        wave("p2", 72, 1, 0.92),
+        wave("p3", 73, 2, 1.05),
+        wave("p4", 74, 1, 0.97),
+        wave("p5", 75, 1, 1.10),
+        wave("p6", 76, 1, 0.90),
+    ]
+}
+
 /// The adverse goals of issue 10 for one outcome: (goal, met). A failed track or eval (a panic, a
 /// NaN that tracks.jsonl's reader rejects) fails the run before this.
 pub(crate) fn goals(e: &Evaluation) -> Vec<(String, bool)> {
