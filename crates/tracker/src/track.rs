@@ -1087,7 +1087,8 @@ fn lever_arms(shape: &mlfm_kinematics::HandShape) -> [f64; DOF_COUNT] {
     s.map(|v| v.max(1.0))
 }
 
-/// The fingertip pairing, in the image (contour tips have no reliable depth): labelled tips by label;
+/// The fingertip pairing, in the image (contour tips have no reliable depth): labelled tips by label
+/// (or by the labels reversed, thumb for little, when those pair more tips within the gate);
 /// otherwise the assignment of measured tips to model fingers of least total lateral distance (mm at
 /// the model tip's depth; every injective one is tried, at most 7 × 5), pairs beyond the gate dropped.
 /// Returns each paired finger with the measured tip's normalised image coordinates; with
@@ -1115,12 +1116,21 @@ fn pair_fingertips(
         let p = model_tips[f];
         DVec2::new(p.x - q.x * p.z, p.y - q.y * p.z).length()
     };
-    if measured.len() == 5 && measured.iter().all(|(l, ..)| l.is_some()) {
+    let labelled = measured.len() == 5 && measured.iter().all(|(l, ..)| l.is_some());
+    let within = |f: Finger, q: DVec2| lateral(f.index(), q) < gate;
+    if labelled {
+        let reversed = |f: Finger| Finger::ALL[4 - f.index()];
+        let count = |map: &dyn Fn(Finger) -> Finger| {
+            measured.iter().filter(|(l, q, ..)| l.is_some_and(|f| within(map(f), *q))).count()
+        };
+        // the contour's order is sure, which end is the thumb is not (edge-on or palm up, the
+        // thumb–index gap need not be the widest): the other way round when it pairs more tips
+        let flip = count(&reversed) > count(&|f| f);
         return measured
             .iter()
             .filter(|(.., keep)| *keep)
-            .filter_map(|(l, q, p, _)| l.map(|f| (f, (*q, *p))))
-            .filter(|(f, q)| lateral(f.index(), q.0) < gate)
+            .filter_map(|(l, q, p, _)| l.map(|f| (if flip { reversed(f) } else { f }, (*q, *p))))
+            .filter(|(f, q)| within(*f, q.0))
             .collect();
     }
     let m: Vec<(DVec2, Option<DVec3>, bool)> = measured.iter().map(|(_, q, p, keep)| (*q, *p, *keep)).take(7).collect();
@@ -1892,6 +1902,45 @@ mod tests {
         let mut run = 0;
         assert!((0..10).all(|_| !is_suspicious(5.0, &short, &mut run, &params)));
         assert!(is_suspicious(params.lost_error_mm + 0.1, &short, &mut run, &params));
+    }
+
+    #[test]
+    fn five_labels_taken_from_the_wrong_end_are_read_reversed() {
+        use mlfm_features::Fingertip;
+        let camera = PinholeCamera::vga();
+        // five model tips 20 mm apart across the image at 500 mm
+        let model_tips: [DVec3; 5] = std::array::from_fn(|f| DVec3::new(-40.0 + 20.0 * f as f64, 0.0, 500.0));
+        let tip = |f: usize, label: Finger| {
+            let px = camera.project(model_tips[f] + DVec3::new(1.0, 1.0, 0.0));
+            Fingertip {
+                pixel: (px.x as u32, px.y as u32),
+                position: None,
+                angle: 0.5,
+                contour_index: 10 * f,
+                label: Some(label),
+                backed: true,
+            }
+        };
+        let features = |reversed: bool| Features {
+            fingertips: (0..5).map(|f| tip(f, Finger::ALL[if reversed { 4 - f } else { f }])).collect(),
+            ..Features::default()
+        };
+        for reversed in [false, true] {
+            let pairs = pair_fingertips(&features(reversed), &camera, &model_tips, 40.0, false);
+            assert_eq!(pairs.len(), 5, "reversed {reversed}");
+            for (finger, (q, _)) in &pairs {
+                // each measured tip paired with the model tip it lies beside
+                let p = model_tips[finger.index()];
+                assert!(DVec2::new(p.x - q.x * p.z, p.y - q.y * p.z).length() < 3.0, "{finger:?}");
+            }
+        }
+        // labels one finger off (a drifting track) stay as they are: 20 mm is within the gate
+        let mut shifted = features(false);
+        for (f, t) in shifted.fingertips.iter_mut().enumerate() {
+            t.label = Some(Finger::ALL[(f + 1) % 5]);
+        }
+        let pairs = pair_fingertips(&shifted, &camera, &model_tips, 40.0, false);
+        assert!(pairs.iter().any(|(f, _)| *f == Finger::Index) && pairs.len() == 4, "{pairs:?}");
     }
 
     /// The multi-level objective's analytic gradient matches central differences (every term).
