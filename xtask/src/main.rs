@@ -231,16 +231,27 @@ fn heldout(set: u8) -> Result<()> {
     let n = outcomes.len().max(1) as f64;
     let mean =
         |f: &dyn Fn(&mlfm_tracker::pipeline::Evaluation) -> f64| outcomes.iter().map(|o| f(&o.eval)).sum::<f64>() / n;
-    println!(
-        "heldout: {} sequences in {:.0} s: mean key F1 {:.3}, precision {:.3}, recall {:.3}, CER {:.3}, fingertip mean {:.2} mm",
-        outcomes.len(),
-        t.elapsed().as_secs_f64(),
-        mean(&|e| e.prf.2),
-        mean(&|e| e.prf.0),
-        mean(&|e| e.prf.1),
-        mean(&|e| e.cer),
-        mean(&|e| e.all[0]),
-    );
+    if outcomes.iter().all(|o| o.eval.keys.2 == 0) {
+        // nothing typed in truth (the palm-turn set): the key figures would judge nothing
+        println!(
+            "heldout: {} sequences in {:.0} s: no true key presses; fingertip mean {:.2} mm, frames < 15 mm {:.1} %",
+            outcomes.len(),
+            t.elapsed().as_secs_f64(),
+            mean(&|e| e.all[0]),
+            100.0 * mean(&|e| e.success_at(15.0)),
+        );
+    } else {
+        println!(
+            "heldout: {} sequences in {:.0} s: mean key F1 {:.3}, precision {:.3}, recall {:.3}, CER {:.3}, fingertip mean {:.2} mm",
+            outcomes.len(),
+            t.elapsed().as_secs_f64(),
+            mean(&|e| e.prf.2),
+            mean(&|e| e.prf.0),
+            mean(&|e| e.prf.1),
+            mean(&|e| e.cer),
+            mean(&|e| e.all[0]),
+        );
+    }
     let adverse: Vec<_> = outcomes.iter().filter(|o| o.adverse).collect();
     if !adverse.is_empty() {
         let goals: Vec<Vec<(String, bool)>> = adverse.iter().map(|o| suite::goals(&o.eval)).collect();
@@ -376,7 +387,7 @@ fn write_results(dir: &Path, outcomes: &[suite::Outcome]) -> Result<()> {
     );
     for o in outcomes {
         let e = &o.eval;
-        let s15 = e.success.iter().find(|s| s.0 == 15.0).map_or(f64::NAN, |s| s.1);
+        let s15 = e.success_at(15.0);
         md += &format!(
             "| {} | {} | {:.0} | {:.1} / {:.1} / {:.1} | {:.1} % | {:.2} | {:.2} / {:.2} / {:.2} | {:.0} % / {} | `{}` / `{}` (truth `{}`) | {:.0} |\n",
             o.name,

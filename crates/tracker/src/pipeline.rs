@@ -894,6 +894,12 @@ impl Evaluation {
         self.acquisitions.iter().try_fold(0usize, |m, a| a.map(|a| m.max(a)))
     }
 
+    /// The fraction of in-view frames whose worst fingertip is below `tau` mm (a τ of the success
+    /// curve: 0..50 in whole millimetres; NaN for any other).
+    pub fn success_at(&self, tau: f64) -> f64 {
+        self.success.iter().find(|s| s.0 == tau).map_or(f64::NAN, |s| s.1)
+    }
+
     /// The one-line JSON summary.
     pub fn to_json(&self) -> serde_json::Value {
         let r = |x: f64| {
@@ -906,7 +912,6 @@ impl Evaluation {
                 (f.name().to_string(), serde_json::json!({"mean": r(s[0]), "median": r(s[1]), "p95": r(s[2])}))
             })
             .collect();
-        let at = |tau: f64| self.success.iter().find(|s| s.0 == tau).map_or(f64::NAN, |s| s.1);
         serde_json::json!({
             "frames": self.frames,
             "tracked": self.tracked,
@@ -914,7 +919,7 @@ impl Evaluation {
             "fingertip_median_mm": r(self.all[1]),
             "fingertip_p95_mm": r(self.all[2]),
             "per_finger": fingers,
-            "success_15mm": r(at(15.0)),
+            "success_15mm": r(self.success_at(15.0)),
             "e3d_mm": r(self.e3d_mm),
             "key_precision": r(self.prf.0),
             "key_recall": r(self.prf.1),
