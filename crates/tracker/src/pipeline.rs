@@ -46,6 +46,12 @@ pub struct TrackOptions {
     /// Write per-stage milliseconds into tracks.jsonl (`false`: `"ms": {}`, so that two runs on the
     /// same input give byte-identical files).
     pub timings: bool,
+    /// Follow a recording that is still being written: after the frames there at the start, wait
+    /// for each next frame (depth/NNNNNN.png, written in order) and track it as it comes, until none
+    /// has come for this long. A frame the recorder skipped (a later one is there) is skipped as a
+    /// missing one; a frame that does not decode yet (half written) is read again until it does, or
+    /// until a later frame is there. `None`: the frames there at the start.
+    pub follow: Option<std::time::Duration>,
 }
 
 impl Default for TrackOptions {
@@ -61,6 +67,7 @@ impl Default for TrackOptions {
             detector: DetectorParams::default(),
             timings: true,
             threads: 1,
+            follow: None,
         }
     }
 }
@@ -385,6 +392,82 @@ fn write_whole(path: &Path, text: &str) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
 }
 
+/// Opens the sequence; following a recording, waits (up to the patience) for its first frame.
+fn open_followed(dir: &Path, follow: Option<std::time::Duration>) -> Result<Sequence> {
+    let Some(patience) = follow else { return Sequence::open(dir) };
+    let started = Instant::now();
+    while started.elapsed() < patience && !crate::sequence::frame_numbers(dir).is_ok_and(|f| !f.is_empty()) {
+        std::thread::sleep(FrameFeed::LIST);
+    }
+    Sequence::open(dir)
+}
+
+/// Where the frame numbers come from: the frames in depth/ at the start, or with
+/// [`TrackOptions::follow`] every next one a recorder writes, until none has come for a while.
+#[derive(Debug, Clone)]
+struct FrameFeed {
+    dir: std::path::PathBuf,
+    /// The last frame number known to be there (or skipped by the recorder).
+    last: usize,
+    follow: Option<std::time::Duration>,
+    /// When the last new frame was seen.
+    seen: Instant,
+}
+
+impl FrameFeed {
+    /// How often a follow run looks for frame `n` on disk, and lists the folder for later ones.
+    const POLL: std::time::Duration = std::time::Duration::from_millis(2);
+    const LIST: std::time::Duration = std::time::Duration::from_millis(100);
+
+    fn new(dir: &Path, last: usize, follow: Option<std::time::Duration>) -> FrameFeed {
+        FrameFeed { dir: dir.to_path_buf(), last, follow, seen: Instant::now() }
+    }
+
+    /// Whether a frame numbered above `n` is in depth/.
+    fn later_than(&self, n: usize) -> bool {
+        crate::sequence::frame_numbers(&self.dir).is_ok_and(|f| f.last().is_some_and(|l| *l > n))
+    }
+
+    /// Whether frame `n` (the one after the last) is to be tracked: it is there, or the recorder
+    /// skipped it (a later one is there). `false`: the end of the run.
+    fn wait(&mut self, n: usize) -> bool {
+        if n <= self.last {
+            return true;
+        }
+        let Some(patience) = self.follow else { return false };
+        let path = crate::sequence::depth_path(&self.dir, n);
+        let mut listed: Option<Instant> = None;
+        loop {
+            if path.exists() || (listed.is_none_or(|t| t.elapsed() >= Self::LIST) && self.later_than(n)) {
+                self.last = n;
+                self.seen = Instant::now();
+                return true;
+            }
+            listed = listed.filter(|t| t.elapsed() < Self::LIST).or(Some(Instant::now()));
+            if self.seen.elapsed() >= patience {
+                return false;
+            }
+            std::thread::sleep(Self::POLL);
+        }
+    }
+
+    /// Reads frame `n`; following a recording, a frame that does not decode is read again until it
+    /// does, until a later frame is there (the recorder has moved on: it stays unreadable), or until
+    /// it has not decoded for the patience.
+    fn read(&self, seq: &Sequence, n: usize) -> Result<Vec<u16>> {
+        let began = Instant::now();
+        loop {
+            // looked at before the read: a read after the recorder moved on is the frame's last word
+            let moved_on = self.follow.is_none() || self.later_than(n);
+            match seq.read_depth(n) {
+                Ok(depth) => return Ok(depth),
+                Err(e) if moved_on || self.follow.is_some_and(|p| began.elapsed() >= p) => return Err(e),
+                Err(_) => std::thread::sleep(Self::LIST),
+            }
+        }
+    }
+}
+
 /// Tracks a sequence folder into `out` (created): tracks.jsonl, events.jsonl, text.txt and overlays.
 /// Frames that are missing or unreadable are skipped and reported. Every output is written as the
 /// frames go (tracks.jsonl and events.jsonl line by line, text.txt whole after each key press), so
@@ -396,7 +479,7 @@ pub fn track_sequence(
     options: &TrackOptions,
     mut progress: impl FnMut(usize, usize, f64),
 ) -> Result<TrackSummary> {
-    let seq = Sequence::open(seq_dir)?;
+    let mut seq = open_followed(seq_dir, options.follow)?;
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     if let Some(shape) = &options.hand_shape {
         shape.validate()?;
@@ -406,6 +489,18 @@ pub fn track_sequence(
             shape.side.name(),
             options.side.name()
         );
+    }
+    let mut feed = FrameFeed::new(seq_dir, seq.frames.last().copied().unwrap_or(0), options.follow);
+    let estimates = options.hand_shape.is_none() && (options.hand_length_mm.is_none() || options.finger_lengths);
+    if options.follow.is_some() && estimates {
+        // the estimates look at the first frames: a run started with the recording waits for them
+        let wanted = seq.frames[0] + ESTIMATE_FRAMES - 1;
+        for n in feed.last + 1..=wanted {
+            if !feed.wait(n) {
+                break;
+            }
+        }
+        seq.frames = crate::sequence::frame_numbers(seq_dir)?;
     }
     // the first frames, read once for the estimates
     let first_frames = || -> Vec<Vec<u16>> {
@@ -436,6 +531,7 @@ pub fn track_sequence(
     let model = HandModel::new(&shape)?;
     let mut tracker = Tracker::new(model, seq.camera, options.params.clone());
     let last = *seq.frames.last().unwrap_or(&0);
+    feed.last = feed.last.max(last);
     let mut summary = TrackSummary { keyboard_estimated: seq.keyboard.is_none(), ..TrackSummary::default() };
     let mut detector = seq.keyboard.map(|k| KeyDetector::new(k, options.detector.clone()));
     let mut tracks = LineFile::create(out.join("tracks.jsonl"))?;
@@ -491,8 +587,9 @@ pub fn track_sequence(
     let mut extractor = FeatureExtractor::new(tracker.feature_params().clone());
     let camera = seq.camera;
     let seq_ref = &seq;
+    let feed_ref = &feed;
     let produce = move |n: usize, extractor: &mut FeatureExtractor| -> Result<Produced, String> {
-        let depth = seq_ref.read_depth(n).map_err(|e| format!("{e:#}"))?;
+        let depth = feed_ref.read(seq_ref, n).map_err(|e| format!("{e:#}"))?;
         let t = Instant::now();
         let features =
             extractor.extract(&depth, &camera).map_err(|e| format!("{}: {e}", seq_ref.depth_path(n).display()))?;
@@ -575,17 +672,20 @@ pub fn track_sequence(
             status: fit.status.name().to_string(),
         };
         tracks.push(&record.to_json())?;
-        progress(n + 1, last + 1, summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
+        progress(n + 1, (n + 1).max(last + 1), summary.frames as f64 / start.elapsed().as_secs_f64().max(1e-9));
         Ok(())
     };
     if options.threads > 1 {
         std::thread::scope(|scope| -> Result<()> {
             let (tx, rx) = std::sync::mpsc::sync_channel(2);
+            let mut feed = feed.clone();
             scope.spawn(move || {
-                for n in 0..=last {
+                let mut n = 0;
+                while feed.wait(n) {
                     if tx.send((n, produce(n, &mut extractor))).is_err() {
                         break;
                     }
+                    n += 1;
                 }
             });
             for (n, produced) in rx {
@@ -594,9 +694,12 @@ pub fn track_sequence(
             Ok(())
         })?;
     } else {
-        for n in 0..=last {
+        let mut feed = feed.clone();
+        let mut n = 0;
+        while feed.wait(n) {
             let produced = produce(n, &mut extractor);
             consume(n, produced)?;
+            n += 1;
         }
     }
     if let Some(d) = detector.as_mut() {

@@ -44,17 +44,7 @@ impl Sequence {
             bail!("{}: \"fps\" must be a positive number, got {fps}", camera_path.display());
         }
         let depth_dir = dir.join("depth");
-        let entries = std::fs::read_dir(&depth_dir)
-            .with_context(|| format!("{}: cannot list the frames", depth_dir.display()))?;
-        let mut frames: Vec<usize> = entries
-            .filter_map(|e| e.ok())
-            .filter_map(|e| {
-                let name = e.file_name().into_string().ok()?;
-                let stem = name.strip_suffix(".png")?;
-                (stem.len() == 6 && stem.bytes().all(|b| b.is_ascii_digit())).then(|| stem.parse().ok())?
-            })
-            .collect();
-        frames.sort_unstable();
+        let frames = frame_numbers(dir)?;
         if frames.is_empty() {
             bail!("{}: no frames (expected depth/000000.png, ...)", depth_dir.display());
         }
@@ -78,6 +68,23 @@ impl Sequence {
     pub fn read_depth(&self, n: usize) -> Result<Vec<u16>> {
         Ok(read_depth_png(&self.depth_path(n), &self.camera)?)
     }
+}
+
+/// The frame numbers in `<dir>/depth/` (its six-digit PNGs), sorted.
+pub fn frame_numbers(dir: &Path) -> Result<Vec<usize>> {
+    let depth_dir = dir.join("depth");
+    let entries =
+        std::fs::read_dir(&depth_dir).with_context(|| format!("{}: cannot list the frames", depth_dir.display()))?;
+    let mut frames: Vec<usize> = entries
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let stem = name.strip_suffix(".png")?;
+            (stem.len() == 6 && stem.bytes().all(|b| b.is_ascii_digit())).then(|| stem.parse().ok())?
+        })
+        .collect();
+    frames.sort_unstable();
+    Ok(frames)
 }
 
 /// `<dir>/depth/NNNNNN.png`.

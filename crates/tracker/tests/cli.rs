@@ -138,6 +138,9 @@ fn track_skips_bad_frames_keeps_output_and_repeats_itself() {
         &["track", s(&seq), "--out", s(&dir.join("o6")), "--hand-length", "189", "--hand-breadth=-3"],
         &["--hand-breadth", "-3"],
     );
+    for bad in ["--follow=0", "--follow=NaN", "--follow=-2"] {
+        fails_with(&["track", s(&seq), "--out", s(&dir.join("o6")), bad], &["--follow"]);
+    }
     // determinism: with --no-timings every output is byte-identical, whatever the thread count
     let quiet: Vec<PathBuf> = (3..=4).map(|k| dir.join(format!("o{k}"))).collect();
     for (out, threads) in quiet.iter().zip(["1", "2"]) {

@@ -152,6 +152,66 @@ fn write_track_eval_and_survive_bad_frames() {
 }
 
 #[test]
+fn a_recording_still_being_written_is_followed_frame_by_frame() {
+    // a live sensor's recorder writes depth/NNNNNN.png one after the other, at its frame rate; the
+    // run starts before the first frame, meets frames half written, and one frame the recorder
+    // dropped; it must track exactly what a run over the finished folder tracks
+    let recorded = temp("follow-src");
+    let synth = Synth::new(&SynthParams { text: "j".into(), seed: 3, ..SynthParams::default() }).unwrap();
+    synth.write(&recorded, |_, _| {}).unwrap();
+    let dropped = 7;
+    std::fs::remove_file(recorded.join(format!("depth/{dropped:06}.png"))).unwrap();
+    let (live, live_out, done_out) = (temp("follow-live"), temp("follow-live-out"), temp("follow-done-out"));
+    std::fs::create_dir_all(live.join("depth")).unwrap();
+    for name in ["camera.json", "keyboard.json"] {
+        std::fs::copy(recorded.join(name), live.join(name)).unwrap();
+    }
+    // the hand's size given: no estimate to wait for the first 40 frames, so the run meets each frame
+    // as it is written (the recorder is slower than the tracker)
+    let options = TrackOptions {
+        timings: false,
+        hand_length_mm: Some(synth.shape.hand_length_mm),
+        finger_lengths: false,
+        ..TrackOptions::default()
+    };
+    let frames = synth.len();
+    let recorder = {
+        let (recorded, live) = (recorded.clone(), live.clone());
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(150));
+            for n in (0..frames).filter(|n| *n != dropped) {
+                let name = format!("depth/{n:06}.png");
+                let bytes = std::fs::read(recorded.join(&name)).unwrap();
+                if n % 5 == 2 {
+                    // caught half written
+                    std::fs::write(live.join(&name), &bytes[..bytes.len() / 2]).unwrap();
+                    std::thread::sleep(std::time::Duration::from_millis(150));
+                }
+                std::fs::write(live.join(&name), &bytes).unwrap();
+                std::thread::sleep(std::time::Duration::from_millis(60));
+            }
+        })
+    };
+    let follow = TrackOptions { follow: Some(std::time::Duration::from_millis(1500)), ..options.clone() };
+    let followed = track_sequence(&live, &live_out, &follow, |_, _, _| {}).unwrap();
+    recorder.join().unwrap();
+    let finished = track_sequence(&recorded, &done_out, &options, |_, _, _| {}).unwrap();
+    assert_eq!(followed.frames, frames - 1);
+    assert_eq!(followed.skipped.len(), 1, "{:?}", followed.skipped);
+    assert_eq!(followed.skipped[0].0, dropped);
+    let read = |dir: &std::path::Path, name: &str, seq: &std::path::Path| {
+        std::fs::read_to_string(dir.join(name)).unwrap().replace(seq.to_str().unwrap(), "SEQ")
+    };
+    for name in ["tracks.jsonl", "events.jsonl", "text.txt", "hand_shape.json"] {
+        assert_eq!(read(&live_out, name, &live), read(&done_out, name, &recorded), "{name}");
+    }
+    assert_eq!(followed.text, finished.text);
+    for dir in [recorded, live, live_out, done_out] {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
 fn the_skeletal_level_only_shifts_the_hand_with_three_fingertips() {
     // three fingertips' image positions are the perspective-three-point problem: the rigid fit keeps
     // the hand's distance and rotation and only shifts it across the image; with five it is free

@@ -89,6 +89,11 @@ enum Command {
         /// segmentation).
         #[arg(long)]
         fill_dropouts_mm: Option<f64>,
+        /// Follow a recording that is still being written (a live sensor's recorder writing
+        /// depth/NNNNNN.png in order): track each new frame as it comes, and stop when none has come
+        /// for this many seconds. tracks.jsonl, events.jsonl and text.txt grow as the frames come.
+        #[arg(long, value_name = "SECONDS")]
+        follow: Option<f64>,
     },
     /// Evaluate a tracking output folder against the sequence's ground truth.
     Eval {
@@ -217,14 +222,25 @@ fn run(cli: Cli) -> Result<()> {
             no_timings,
             threads,
             fill_dropouts_mm,
+            follow,
         } => {
             anyhow::ensure!((1..=64).contains(&threads), "--threads must be 1..64, got {threads}");
+            let follow = follow
+                .map(|s| {
+                    anyhow::ensure!(
+                        s.is_finite() && s > 0.0 && s <= 86_400.0,
+                        "--follow must be more than 0 and at most 86400 seconds, got {s}"
+                    );
+                    Ok(std::time::Duration::from_secs_f64(s))
+                })
+                .transpose()?;
             let hand_shape = hand_shape.as_deref().map(read_hand_shape).transpose()?;
             let mut options = TrackOptions {
                 timings: !no_timings,
                 threads,
                 hand_shape,
                 finger_lengths: !fixed_proportions,
+                follow,
                 ..TrackOptions::default()
             };
             fill_parameter(fill_dropouts_mm)?.apply(&mut options.params.features.segment);
