@@ -12,11 +12,14 @@
 //!   not have (a phantom press) costs [`EXTRA`], less when it repeats the letter before it (a press
 //!   counted twice).
 //!
-//! Words are what lies between spaces. A typed word is kept as typed when it is a word of the list,
+//! Words are what lies between spaces. A typed word may also be two words whose space press was
+//! missed (`helloworld`): every split into two pieces is a candidate reading too, each piece a word
+//! of the list or the most probable word for it, at the two pieces' log-probabilities and costs plus
+//! [`MISSED`] for the space. A typed word is kept as typed when it is a word of the list,
 //! does not end in a letter or has fewer than two (a number, a word followed by a full stop), has a
-//! character that is no key of the layout, is longer than [`MAX_WORD`], or when even the best
-//! candidate misses it by more than [`MAX_COST`] (a word mangled further, or two words run together,
-//! is better left for the reader than replaced by a guess). Candidates differ in length from the
+//! character that is no key of the layout, is longer than [`MAX_WORD`], or when the most probable
+//! reading misses it by more than [`MAX_COST`] (a word mangled further is better left for the reader
+//! than replaced by a guess). Candidates differ in length from the
 //! typed word by at most [`MAX_LENGTH_CHANGE`]. A digit or punctuation key inside a word of letters
 //! (`w9rld`, `hel.o`) is a press that landed a row off, and the touch model prices it like any other
 //! key: `9` lies next to `o`, `.` next to `l`.
@@ -128,7 +131,8 @@ impl WordModel {
     }
 
     /// The word that best explains `typed` (kept as typed when it is not a word of letters, perhaps
-    /// with a key pressed a row off inside: see the module's documentation).
+    /// with a key pressed a row off inside: see the module's documentation) — or two words, when the
+    /// space between them was missed: `helloworld` is `hello world` with one press missed.
     pub fn correct_word(&self, typed: &str) -> String {
         let lower = typed.to_ascii_lowercase();
         let letters = lower.bytes().filter(u8::is_ascii_lowercase).count();
@@ -139,10 +143,38 @@ impl WordModel {
         }
         let t = lower.as_bytes();
         // a word of the list is kept as typed
-        if self.words.iter().any(|(w, _)| w.as_slice() == t) {
+        if self.log_p(t).is_some() {
             return typed.to_string();
         }
-        let mut best: Option<(f64, f64, &[u8])> = None; // (score, channel cost, word)
+        // the most probable reading: one word, or two with the space between them missed (each a word
+        // of the list or the most probable reading of its half); kept only when it is a near miss (a
+        // word the typing mangled further is kept as typed)
+        let mut best: Option<(f64, f64, String)> =
+            self.nearest(t).map(|(score, cost, w)| (score, cost, String::from_utf8_lossy(w).into_owned()));
+        for i in 1..t.len() {
+            let (left, right) = t.split_at(i);
+            let Some((ls, lc, lw)) = self.nearest_or_same(left) else { continue };
+            let Some((rs, rc, rw)) = self.nearest_or_same(right) else { continue };
+            let score = ls + rs - MISSED;
+            if best.as_ref().is_none_or(|b| score > b.0) {
+                let words = format!("{} {}", String::from_utf8_lossy(lw), String::from_utf8_lossy(rw));
+                best = Some((score, lc + rc + MISSED, words));
+            }
+        }
+        match best {
+            Some((_, cost, words)) if cost <= MAX_COST => words,
+            _ => typed.to_string(),
+        }
+    }
+
+    /// ln P of a word of the list.
+    fn log_p(&self, word: &[u8]) -> Option<f64> {
+        self.words.iter().find(|(w, _)| w.as_slice() == word).map(|(_, p)| *p)
+    }
+
+    /// The word of the list that best explains `t`: (ln P − cost, cost, word).
+    fn nearest(&self, t: &[u8]) -> Option<(f64, f64, &[u8])> {
+        let mut best: Option<(f64, f64, &[u8])> = None;
         for (word, log_p) in &self.words {
             if word.len().abs_diff(t.len()) > MAX_LENGTH_CHANGE {
                 continue;
@@ -157,10 +189,18 @@ impl WordModel {
                 best = Some((score, cost, word));
             }
         }
-        // only a near miss is corrected: a word the typing mangled further is kept as typed
-        match best {
-            Some((_, cost, w)) if cost <= MAX_COST => String::from_utf8_lossy(w).into_owned(),
-            _ => typed.to_string(),
+        best
+    }
+
+    /// `t` itself when it is a word of the list (cost 0), else [`WordModel::nearest`]; a piece that is
+    /// no word of letters is nothing.
+    fn nearest_or_same<'a>(&'a self, t: &'a [u8]) -> Option<(f64, f64, &'a [u8])> {
+        if !t.iter().all(u8::is_ascii_lowercase) {
+            return None;
+        }
+        match self.log_p(t) {
+            Some(p) => Some((p, 0.0, t)),
+            None => self.nearest(t),
         }
     }
 
@@ -184,9 +224,20 @@ mod tests {
         }
         // a neighbouring key, a missed press, a press counted twice
         assert_eq!(model.correct_word("hrllo"), "hello");
-        // too far from any word, or two words run together: kept
+        // too far from any word: kept
         assert_eq!(model.correct_word("vckbow"), "vckbow");
-        assert_eq!(model.correct_word("helloworld"), "helloworld");
+        // two words run together (the space missed), even with a near miss in one of them
+        assert_eq!(model.correct_word("helloworld"), "hello world");
+        assert_eq!(model.correct_word("jumpquickly"), "jump quickly");
+        assert_eq!(model.correct_text("the five boxing wizards jumpquickly"), "the five boxing wizards jump quickly");
+        // a word with a press too many is more probable than two words, one of them rare: `jumps`,
+        // not `jump sa`; `openzoo` stays (`open` with three phantom presses is the most probable
+        // reading, and too far), and no word splits into two rare pieces of the list
+        assert_eq!(model.correct_word("jumpsa"), "jumps");
+        assert_eq!(model.correct_word("openzoo"), "openzoo");
+        assert_eq!(model.correct_text("jigs aebr jackdas"), "jigs aebr jackdas");
+        // a word with the space missed and a letter missed as well: two presses missed, kept
+        assert_eq!(model.correct_word("elloworld"), "elloworld");
         assert_eq!(model.correct_word("wrld"), "world");
         assert_eq!(model.correct_word("quicck"), "quick");
         assert_eq!(model.correct_text("hrllo wprld"), "hello world");
@@ -221,9 +272,16 @@ mod tests {
 
     proptest! {
         #[test]
-        fn arbitrary_text_never_panics_and_keeps_its_word_count(text in "[a-z ,.;/0-9]{0,40}") {
+        fn arbitrary_text_never_panics_and_splits_words_at_most_in_two(text in "[a-z ,.;/0-9]{0,40}") {
             let corrected = WordModel::english().correct_text(&text);
-            prop_assert_eq!(corrected.split(' ').count(), text.split(' ').count());
+            let (typed, now) = (text.split(' ').count(), corrected.split(' ').count());
+            prop_assert!(now >= typed && now <= 2 * typed, "{:?} → {:?}", text, corrected);
+            // a word of the list stays as it is
+            for w in text.split(' ') {
+                if WordModel::english().log_p(w.as_bytes()).is_some() {
+                    prop_assert!(corrected.split(' ').any(|c| c == w), "{:?} → {:?}", text, corrected);
+                }
+            }
         }
     }
 }
