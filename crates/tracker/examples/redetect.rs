@@ -5,7 +5,8 @@
 //! level off, `MLFM_CONTACT_PRIOR=N` sets its prior samples and `MLFM_MAX_OFFSET=MM` its bound;
 //! `MLFM_MIN_DESCENT=MM` and `MLFM_TOUCH=MM` replace the least descent into a contact and the touch
 //! height. The knuckles come from each line's pose through a model of `MLFM_HAND_LENGTH` mm (default
-//! 189; what `mlfm track` printed as the hand's size), as `mlfm track` takes them from its own model.
+//! 189; what `mlfm track` printed as the hand's size) unless the run wrote its `hand_shape.json`, as
+//! `mlfm track` takes them from its own model.
 use std::path::Path;
 
 use mlfm_tracker::keyboard::{KeyDetector, knuckles, typed_text};
@@ -40,6 +41,13 @@ fn main() -> anyhow::Result<()> {
         let out = std::env::temp_dir().join("mlfm-redetect").join(case);
         std::fs::create_dir_all(&out)?;
         std::fs::copy(Path::new(suite).join(format!("{case}.out")).join("tracks.jsonl"), out.join("tracks.jsonl"))?;
+        // the knuckles through the model the run tracked with, when it wrote its shape
+        let shape_path = Path::new(suite).join(format!("{case}.out")).join("hand_shape.json");
+        let own = std::fs::read_to_string(&shape_path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<mlfm_kinematics::HandShape>(&t).ok())
+            .and_then(|shape| mlfm_models::HandModel::new(&shape).ok());
+        let model = own.as_ref().unwrap_or(&model);
         let sequence = Sequence::open(&seq)?;
         let keyboard = sequence.keyboard.ok_or_else(|| anyhow::anyhow!("{}: no keyboard.json", seq.display()))?;
         let fps = sequence.fps;
