@@ -605,6 +605,13 @@ fn track(
     };
     let shape_given = options.hand_shape.is_some();
     let terminal = std::io::stderr().is_terminal();
+    if let Some(patience) = options.follow {
+        eprintln!(
+            "mlfm: following {}: tracking its frames as they come; stops when none has come for {:.1} s",
+            seq.join("depth").display(),
+            patience.as_secs_f64()
+        );
+    }
     let summary = track_sequence(seq, out, &options, |i, n, fps| {
         if terminal {
             let filled = i * 30 / n.max(1);
