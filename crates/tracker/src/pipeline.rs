@@ -418,14 +418,20 @@ impl FrameFeed {
     /// How often a follow run looks for frame `n` on disk, and lists the folder for later ones.
     const POLL: std::time::Duration = std::time::Duration::from_millis(2);
     const LIST: std::time::Duration = std::time::Duration::from_millis(100);
+    /// How many frame numbers past a missing one are looked at for a recorder that dropped it.
+    const AHEAD: usize = 64;
+    /// How often a run waiting for a frame lists the whole folder (a recorder that dropped more).
+    const LIST_ALL: std::time::Duration = std::time::Duration::from_secs(1);
 
     fn new(dir: &Path, last: usize, follow: Option<std::time::Duration>) -> FrameFeed {
         FrameFeed { dir: dir.to_path_buf(), last, follow, seen: Instant::now() }
     }
 
-    /// Whether a frame numbered above `n` is in depth/.
-    fn later_than(&self, n: usize) -> bool {
-        crate::sequence::frame_numbers(&self.dir).is_ok_and(|f| f.last().is_some_and(|l| *l > n))
+    /// Whether a frame numbered above `n` is in depth/: one of the next [`FrameFeed::AHEAD`] (a look
+    /// at each), or with `list`, any (the folder listed, which grows with the recording).
+    fn later_than(&self, n: usize, list: bool) -> bool {
+        (1..=Self::AHEAD).any(|k| crate::sequence::depth_path(&self.dir, n + k).exists())
+            || (list && crate::sequence::frame_numbers(&self.dir).is_ok_and(|f| f.last().is_some_and(|l| *l > n)))
     }
 
     /// Whether frame `n` (the one after the last) is to be tracked: it is there, or the recorder
@@ -436,14 +442,21 @@ impl FrameFeed {
         }
         let Some(patience) = self.follow else { return false };
         let path = crate::sequence::depth_path(&self.dir, n);
-        let mut listed: Option<Instant> = None;
+        let (mut looked, mut listed): (Option<Instant>, Option<Instant>) = (None, None);
         loop {
-            if path.exists() || (listed.is_none_or(|t| t.elapsed() >= Self::LIST) && self.later_than(n)) {
+            let look = looked.is_none_or(|t| t.elapsed() >= Self::LIST);
+            let list = listed.is_none_or(|t| t.elapsed() >= Self::LIST_ALL);
+            if path.exists() || (look && self.later_than(n, list)) {
                 self.last = n;
                 self.seen = Instant::now();
                 return true;
             }
-            listed = listed.filter(|t| t.elapsed() < Self::LIST).or(Some(Instant::now()));
+            if look {
+                looked = Some(Instant::now());
+            }
+            if look && list {
+                listed = Some(Instant::now());
+            }
             if self.seen.elapsed() >= patience {
                 return false;
             }
@@ -457,13 +470,18 @@ impl FrameFeed {
     fn read(&self, seq: &Sequence, n: usize) -> Result<Vec<u16>> {
         let began = Instant::now();
         loop {
-            // looked at before the read: a read after the recorder moved on is the frame's last word
-            let moved_on = self.follow.is_none() || self.later_than(n);
-            match seq.read_depth(n) {
+            let error = match seq.read_depth(n) {
                 Ok(depth) => return Ok(depth),
-                Err(e) if moved_on || self.follow.is_some_and(|p| began.elapsed() >= p) => return Err(e),
-                Err(_) => std::thread::sleep(Self::LIST),
+                Err(e) => e,
+            };
+            if self.follow.is_none_or(|p| began.elapsed() >= p) {
+                return Err(error);
             }
+            if self.later_than(n, true) {
+                // the recorder has moved on: a read after that is the frame's last word
+                return seq.read_depth(n);
+            }
+            std::thread::sleep(Self::LIST);
         }
     }
 }
