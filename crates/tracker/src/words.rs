@@ -226,7 +226,7 @@ mod tests {
         assert_eq!(model.correct_word("hrllo"), "hello");
         // too far from any word: kept
         assert_eq!(model.correct_word("vckbow"), "vckbow");
-        // two words run together (the space missed), even with a near miss in one of them
+        // two words run together (the space missed): one missed press
         assert_eq!(model.correct_word("helloworld"), "hello world");
         assert_eq!(model.correct_word("jumpquickly"), "jump quickly");
         assert_eq!(model.correct_text("the five boxing wizards jumpquickly"), "the five boxing wizards jump quickly");
