@@ -139,22 +139,32 @@ impl SkinModel {
 
     /// Skins the mesh for forward-kinematics frames (eq. 6) into `out`.
     pub fn skin_into(&self, frames: &HandFrames, out: &mut SkinnedMesh) {
+        self.set_transforms(frames, out);
+        out.vertices.clear();
+        let transforms = &out.transforms;
+        out.vertices.extend(self.rest.vertices.iter().zip(&self.influences).map(|(v, inf)| blend(transforms, inf, *v)));
+    }
+
+    /// [`SkinModel::skin_into`] for the listed vertices only: `out`'s transforms are set for `frames`
+    /// and the listed vertices moved, bit for bit as a whole skinning places them; the others keep
+    /// their previous positions. An `out` without a position for every vertex is skinned whole.
+    pub fn skin_vertices_into(&self, frames: &HandFrames, vertices: &[u32], out: &mut SkinnedMesh) {
+        if out.vertices.len() != self.rest.vertices.len() {
+            self.skin_into(frames, out);
+            return;
+        }
+        self.set_transforms(frames, out);
+        for &k in vertices {
+            let k = k as usize;
+            if let (Some(v), Some(inf)) = (self.rest.vertices.get(k), self.influences.get(k)) {
+                out.vertices[k] = blend(&out.transforms, inf, *v);
+            }
+        }
+    }
+
+    fn set_transforms(&self, frames: &HandFrames, out: &mut SkinnedMesh) {
         out.transforms.clear();
         out.transforms.extend(Segment::ALL.iter().map(|s| frames.camera_from(*s) * self.rest_inverse[s.index()]));
-        out.vertices.clear();
-        out.vertices.extend(self.rest.vertices.iter().zip(&self.influences).map(|(v, inf)| {
-            if inf.count == 1 {
-                return out.transforms[inf.segments[0].index()].transform_point3(*v);
-            }
-            let mut m = glam::DMat3::ZERO;
-            let mut t = DVec3::ZERO;
-            for k in 0..inf.count {
-                let a = &out.transforms[inf.segments[k].index()];
-                m += a.matrix3 * inf.weights[k];
-                t += a.translation * inf.weights[k];
-            }
-            m * *v + t
-        }));
     }
 
     /// Skins the mesh for forward-kinematics frames.
@@ -218,6 +228,22 @@ impl SkinModel {
             wrenches.add(s, p, r * inf.weights[k]);
         }
     }
+}
+
+/// A rest vertex `v` moved by the weighted blend of its segments' transforms (linear blend skinning).
+#[inline]
+fn blend(transforms: &[DAffine3], inf: &Influences, v: DVec3) -> DVec3 {
+    if inf.count == 1 {
+        return transforms[inf.segments[0].index()].transform_point3(v);
+    }
+    let mut m = glam::DMat3::ZERO;
+    let mut t = DVec3::ZERO;
+    for k in 0..inf.count {
+        let a = &transforms[inf.segments[k].index()];
+        m += a.matrix3 * inf.weights[k];
+        t += a.translation * inf.weights[k];
+    }
+    m * v + t
 }
 
 /// Axis-aligned bounds of posed ellipsoids.

@@ -123,6 +123,26 @@ proptest! {
     }
 
     #[test]
+    fn skinning_listed_vertices_places_them_as_a_whole_skinning_does(a in pose(), b in pose(), picks in proptest::collection::vec(0u32..4000, 0..50)) {
+        let m = model();
+        let mut partial = m.skin.skin(&m.kinematics.forward(&a));
+        let before = partial.vertices.clone();
+        let frames = m.kinematics.forward(&b);
+        m.skin.skin_vertices_into(&frames, &picks, &mut partial);
+        let whole = m.skin.skin(&frames);
+        prop_assert_eq!(&partial.transforms, &whole.transforms);
+        for k in 0..whole.vertices.len() {
+            // bit for bit where listed (indices past the mesh are ignored), untouched elsewhere
+            let expected = if picks.contains(&(k as u32)) { whole.vertices[k] } else { before[k] };
+            prop_assert_eq!(partial.vertices[k], expected);
+        }
+        // an empty mesh is skinned whole
+        let mut empty = mlfm_models::SkinnedMesh::default();
+        m.skin.skin_vertices_into(&frames, &picks, &mut empty);
+        prop_assert_eq!(empty.vertices, whole.vertices);
+    }
+
+    #[test]
     fn skinned_vertex_jacobians_match_finite_differences(p in pose(), pick in 0usize..1000) {
         let m = model();
         let v = pick * m.skin.rest.vertices.len() / 1000;

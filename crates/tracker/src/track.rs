@@ -300,6 +300,11 @@ struct MultiLevel<'a> {
     orientation: f64,
     frames: HandFrames,
     skinned: SkinnedMesh,
+    /// Whether every vertex of `skinned` is at `state` (else only `paired_vertices` are).
+    skin_complete: bool,
+    /// The vertices the value and the gradient read (the surface and depth pairs'), set at each
+    /// re-pairing; between re-pairings only these are skinned.
+    paired_vertices: Option<Vec<u32>>,
     ellipsoids: PosedEllipsoids,
     outline: Vec<SilhouettePoint>,
     grid: PixelGrid,
@@ -562,6 +567,8 @@ impl<'a> MultiLevel<'a> {
             exact_samples: Vec::new(),
             frames: HandFrames::default(),
             skinned: SkinnedMesh::default(),
+            skin_complete: false,
+            paired_vertices: None,
             ellipsoids: PosedEllipsoids::default(),
             outline: Vec::new(),
             grid: PixelGrid::default(),
@@ -588,7 +595,11 @@ impl MultiLevel<'_> {
         pose.0.copy_from_slice(x);
         self.model.kinematics.forward_into(&pose, &mut self.frames);
         if self.weights.surface > 0.0 || self.weights.depth > 0.0 {
-            self.model.skin.skin_into(&self.frames, &mut self.skinned);
+            match &self.paired_vertices {
+                Some(paired) => self.model.skin.skin_vertices_into(&self.frames, paired, &mut self.skinned),
+                None => self.model.skin.skin_into(&self.frames, &mut self.skinned),
+            }
+            self.skin_complete = self.paired_vertices.is_none();
         }
         self.state = pose.0;
     }
@@ -601,6 +612,11 @@ impl MultiLevel<'_> {
 
     /// Re-pairs the fingertips, the silhouette pixels and the surface samples at the current state.
     fn repair(&mut self) {
+        if (self.weights.surface > 0.0 || self.weights.depth > 0.0) && !self.skin_complete {
+            // the pairing looks at the whole skin
+            self.model.skin.skin_into(&self.frames, &mut self.skinned);
+            self.skin_complete = true;
+        }
         let need_outline = (self.weights.tips > 0.0 && !self.tips.is_empty())
             || (self.weights.silhouette > 0.0 && !self.sil_pixels.is_empty())
             || self.weights.free > 0.0;
@@ -714,7 +730,7 @@ impl MultiLevel<'_> {
                     if d > self.huber * self.huber {
                         exact.push(i);
                     }
-                    self.surface_pairs[i] = (k as u32, n[k]);
+                    self.surface_pairs[i] = (k as u32, n[k].normalize_or_zero());
                 }
             } else {
                 self.surface_pairs.clear();
@@ -742,12 +758,12 @@ impl MultiLevel<'_> {
                             }
                         }
                         let k = self.front_index[best.1];
-                        self.surface_pairs[i] = (k, self.normals[k as usize]);
+                        self.surface_pairs[i] = (k, self.normals[k as usize].normalize_or_zero());
                     }
                 } else if let Ok(query) = SkinQuery::vertices_only(&self.front_vertices) {
                     for &i in &exact {
                         let k = self.front_index[query.nearest_vertex(self.samples[i]) as usize];
-                        self.surface_pairs[i] = (k, self.normals[k as usize]);
+                        self.surface_pairs[i] = (k, self.normals[k as usize].normalize_or_zero());
                     }
                 } else {
                     self.surface_pairs.clear();
@@ -757,6 +773,12 @@ impl MultiLevel<'_> {
         }
         if self.weights.depth > 0.0 {
             self.pair_depth();
+        }
+        if self.weights.surface > 0.0 || self.weights.depth > 0.0 {
+            let mut paired = self.paired_vertices.take().unwrap_or_default();
+            paired.clear();
+            paired.extend(self.surface_pairs.iter().map(|p| p.0).chain(self.depth_pairs.iter().map(|p| p.0)));
+            self.paired_vertices = Some(paired);
         }
     }
 
@@ -788,8 +810,9 @@ impl MultiLevel<'_> {
         }
     }
 
-    /// Unit outward vertex normals of the skinned mesh into `normals`: the sum of the normals of the
-    /// triangles around each vertex (area-weighted), normalised.
+    /// Outward vertex normals of the skinned mesh into `normals`: the sum of the normals of the
+    /// triangles around each vertex (area-weighted), not normalised — the front test needs only their
+    /// sign; the pairs normalise the few they keep.
     fn compute_normals(&mut self) {
         let v = &self.skinned.vertices;
         let tris = &self.model.skin.rest.triangles;
@@ -808,7 +831,7 @@ impl MultiLevel<'_> {
                 for &t in incidence.row(k) {
                     n += normals[t as usize];
                 }
-                n.normalize_or_zero() * orientation
+                n * orientation
             }));
             return;
         }
@@ -821,7 +844,7 @@ impl MultiLevel<'_> {
             }
         }
         for n in &mut self.normals {
-            *n = n.normalize_or_zero() * orientation;
+            *n *= orientation;
         }
     }
 
@@ -870,7 +893,7 @@ impl MultiLevel<'_> {
         self.zbuffer.clear();
         self.zbuffer.resize(gw * gh, (f32::INFINITY, u32::MAX));
         for (k, p) in v.iter().enumerate() {
-            if p.z <= 1.0 || self.normals[k].dot(*p) >= 0.0 {
+            if p.z <= 1.0 {
                 continue;
             }
             let px = c.project(*p);
@@ -878,7 +901,8 @@ impl MultiLevel<'_> {
                 continue;
             }
             let cell = (px.y as usize / CELL) * gw + px.x as usize / CELL;
-            if (p.z as f32) < self.zbuffer[cell].0 {
+            // the nearest front-facing vertex of each cell (the facing test only for a nearer one)
+            if (p.z as f32) < self.zbuffer[cell].0 && self.normals[k].dot(*p) < 0.0 {
                 self.zbuffer[cell] = (p.z as f32, k as u32);
             }
         }
@@ -1849,7 +1873,8 @@ mod tests {
         o.compute_normals();
         assert_eq!(o.normals.len(), scattered.len());
         assert!(o.normals.iter().zip(&scattered).all(|(a, b)| a == b));
-        assert!(scattered.iter().all(|n| (n.length() - 1.0).abs() < 1e-9));
+        // area-weighted sums, not normalised: every vertex has triangles of some area around it
+        assert!(scattered.iter().all(|n| n.length() > 1e-9 && (n.normalize_or_zero().length() - 1.0).abs() < 1e-9));
     }
 
     /// The suspicion rule: a jump well above the stream's usual score at once; a smaller rise only when
