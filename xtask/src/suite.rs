@@ -208,7 +208,10 @@ pub(crate) fn run_list(
             synth.write_as(&seq, case.stripes, |_, _| {})?;
         }
         let result = dir.join(format!("{}.out", case.name));
-        let summary = track_sequence(&seq, &result, options, |_, _, _| {})?;
+        // depth decoded from colour stripes loses a rim of every fingertip (docs/TRACKER.md)
+        let mut options = options.clone();
+        options.params.tips_at_outline_end |= case.stripes;
+        let summary = track_sequence(&seq, &result, &options, |_, _, _| {})?;
         let eval = evaluate(&seq, &result)?;
         log(&format!("{}: {}", case.name, eval.to_json()));
         if case.adverse {

@@ -31,6 +31,9 @@ pub struct FeatureParams {
     /// A fingertip's outline is backed ([`Fingertip::backed`]) when measured background lies within
     /// this many pixels of it.
     pub backing_radius_px: u32,
+    /// How far past a fingertip, over unmeasured pixels, [`Fingertip::outline_end`] looks for the
+    /// background measured again (pixels).
+    pub unmeasured_reach_px: u32,
     /// A peak or valley closer than this many k to the line the forearm was cut at is the cut's
     /// corner, not a fingertip or a cleft.
     pub wrist_margin_of_k: f64,
@@ -48,6 +51,7 @@ impl Default for FeatureParams {
             samples: 256,
             sample_seed: 0x5eed,
             backing_radius_px: 4,
+            unmeasured_reach_px: 8,
             wrist_margin_of_k: 0.25,
         }
     }
@@ -71,6 +75,12 @@ pub struct Fingertip {
     /// it borders unknown depth instead (a projector's or emitter's shadow, skin too oblique to
     /// measure), the contour ends where the measurement does, not necessarily where the finger does.
     pub backed: bool,
+    /// Where the finger's outline ends, as well as the depth says (image coordinates, pixel centres
+    /// at whole numbers): the contour pixel itself, or, where the pixels beyond it (outward along the
+    /// k-curvature bisector) have no measurement and a measured one follows within
+    /// [`FeatureParams::unmeasured_reach_px`], the middle between the contour pixel and that measured
+    /// one (see [`outline_end`]).
+    pub outline_end: (f64, f64),
 }
 
 /// One finger's silhouette: contour points between the clefts around a fingertip, in 3D.
@@ -215,6 +225,7 @@ impl FeatureExtractor {
                             e.pixel,
                             self.params.backing_radius_px,
                         ),
+                        outline_end: outline_end(depth, camera, e.pixel, -e.inward, self.params.unmeasured_reach_px),
                     });
                 }
                 ExtremumKind::Valley => out.clefts.push(e.pixel),
@@ -347,6 +358,38 @@ pub fn outline_backed(
         }
     }
     false
+}
+
+/// Where an outline that ends at contour pixel `at` ends as well as the depth says: stepping a pixel at
+/// a time from `at` along `outward` (a unit vector), when the first steps find no measurement and a
+/// measured pixel follows within `reach` steps, the middle between `at` and that pixel; otherwise
+/// `at` (the pixel beyond is measured, or the unmeasured stretch runs past `reach` or off the image).
+/// A depth sensor leaves a rim of a surface unmeasured where the surface turns away or the pattern
+/// cannot be read there (a colour-stripe decoder loses the rows across a fingertip's rounded end, a
+/// time-of-flight camera the mixed pixels of an edge): the outline lies somewhere in that stretch,
+/// and its middle is off by at most half of it either way.
+pub fn outline_end(depth: &[u16], camera: &PinholeCamera, at: (u32, u32), outward: DVec2, reach: u32) -> (f64, f64) {
+    let start = DVec2::new(at.0 as f64, at.1 as f64);
+    let (w, h) = (camera.width, camera.height);
+    if depth.len() != w * h || !outward.is_finite() || outward.length_squared() < 1e-12 {
+        return (start.x, start.y);
+    }
+    let dir = outward.normalize();
+    for step in 1..=reach {
+        let p = start + dir * step as f64;
+        let (u, v) = ((p.x + 0.5).floor(), (p.y + 0.5).floor());
+        if u < 0.0 || v < 0.0 || u >= w as f64 || v >= h as f64 {
+            break;
+        }
+        if depth[v as usize * w + u as usize] != 0 {
+            if step == 1 {
+                break;
+            }
+            let end = start + dir * (0.5 * step as f64);
+            return (end.x, end.y);
+        }
+    }
+    (start.x, start.y)
 }
 
 /// Labels five fingertips thumb..little by their order along the contour. The five lie on one stretch

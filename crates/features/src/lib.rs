@@ -47,6 +47,7 @@ pub use curvature::{CurvatureParams, Extremum, ExtremumKind, k_curvature_extrema
 pub use error::Error;
 pub use extract::{
     FeatureExtractor, FeatureParams, Features, FingerSilhouette, Fingertip, label_fingertips, outline_backed,
+    outline_end,
 };
 pub use io::{decode_depth_png, parse_camera_json, read_camera_json, read_depth_png};
 pub use segment::{FillUnknown, SegmentParams, Segmentation, Segmenter, SurfacePlane, WristCut};

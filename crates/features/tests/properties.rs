@@ -2,7 +2,7 @@
 
 use std::collections::HashSet;
 
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use mlfm_features::{ContourTracer, Error, SegmentParams, Segmenter};
 use mlfm_kinematics::PinholeCamera;
 use proptest::prelude::*;
@@ -408,5 +408,54 @@ proptest! {
             prop_assert!(!backed);
         }
         let _ = mlfm_features::outline_backed(&depth, &mask, &camera, None, 5.0, (u, v), radius);
+    }
+}
+
+/// A finger's end seen by a depth that lost a rim of it: a strip of fingertip measured up to row 200,
+/// three rows without depth above it, then the desk. The outline's end is the middle between the
+/// contour pixel and the desk's first measured pixel; where the pixel past the contour is measured,
+/// or the unmeasured stretch runs past the reach or off the image, it is the contour pixel.
+#[test]
+fn an_outline_ends_in_the_middle_of_the_unmeasured_rim_beyond_it() {
+    let camera = PinholeCamera::vga();
+    let w = camera.width;
+    let mut depth = vec![520u16; w * camera.height];
+    for v in 197..200 {
+        for u in 300..320 {
+            depth[v * w + u] = 0;
+        }
+    }
+    for v in 200..300 {
+        for u in 300..320 {
+            depth[v * w + u] = 480;
+        }
+    }
+    let up = DVec2::new(0.0, -1.0);
+    let end = |at: (u32, u32), dir: DVec2, reach: u32| mlfm_features::outline_end(&depth, &camera, at, dir, reach);
+    // three unmeasured rows, the desk measured at row 196: the middle of 200..196
+    assert_eq!(end((310, 200), up, 8), (310.0, 198.0));
+    // the direction need not be a unit vector
+    assert_eq!(end((310, 200), up * 3.0, 8), (310.0, 198.0));
+    // the desk past the reach: nothing known of where the outline ends
+    assert_eq!(end((310, 200), up, 3), (310.0, 200.0));
+    // measured right beside the contour pixel (the strip's side against the desk)
+    assert_eq!(end((319, 250), DVec2::X, 8), (319.0, 250.0));
+    // off the image, no direction, a depth of another size
+    assert_eq!(end((0, 0), DVec2::NEG_X, 8), (0.0, 0.0));
+    assert_eq!(end((310, 200), DVec2::ZERO, 8), (310.0, 200.0));
+    assert_eq!(mlfm_features::outline_end(&depth[1..], &camera, (310, 200), up, 8), (310.0, 200.0));
+}
+
+proptest! {
+    #[test]
+    fn an_outline_end_lies_within_half_the_reach_and_never_panics(
+        depth in proptest::collection::vec(prop_oneof![Just(0u16), any::<u16>()], 24 * 16),
+        u in 0u32..40, v in 0u32..30, dx in -2.0f64..2.0, dy in -2.0f64..2.0, reach in 0u32..40,
+    ) {
+        let camera = PinholeCamera::new(24, 16, 20.0, 20.0, 11.5, 7.5).unwrap_or_else(|e| panic!("{e}"));
+        let (x, y) = mlfm_features::outline_end(&depth, &camera, (u, v), DVec2::new(dx, dy), reach);
+        prop_assert!(x.is_finite() && y.is_finite());
+        let moved = (x - u as f64).hypot(y - v as f64);
+        prop_assert!(moved <= 0.5 * reach as f64 + 1e-9, "moved {moved} with reach {reach}");
     }
 }

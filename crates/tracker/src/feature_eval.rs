@@ -355,6 +355,7 @@ mod tests {
             contour_index: 0,
             label: None,
             backed: true,
+            outline_end: ((q.x as u32) as f64, (q.y as u32) as f64),
         }
     }
 

@@ -108,6 +108,10 @@ pub struct TrackerParams {
     /// unmeasured pixels. They still count as fingers seen in the score and the starts
     /// (docs/TRACKER.md).
     pub backed_tips_only: bool,
+    /// Fingertips paired at their outline's end ([`mlfm_features::Fingertip::outline_end`]: past an
+    /// unmeasured rim, the middle of it) instead of at their contour pixel — for depth that loses a
+    /// rim of every fingertip, such as mlfm-ranging's colour-stripe decoding (docs/TRACKER.md).
+    pub tips_at_outline_end: bool,
     /// Weight of a prior tying each finger's DIP flexion to two thirds of its PIP flexion (mm² per
     /// rad²; the coupling of natural flexion, Rijpkema & Girard 1991, Lee & Kunii 1995): where a
     /// pressing finger's distal phalanx hides under its middle one, nothing else says how it bends
@@ -168,6 +172,7 @@ impl Default for TrackerParams {
             min_hand_pixels: 1500,
             whole_contour: false,
             backed_tips_only: true,
+            tips_at_outline_end: false,
             dip_pip_coupling: 30.0,
             cmc_twist_prior: 30.0,
             exact_surface_pairs: false,
@@ -1117,13 +1122,15 @@ fn lever_arms(shape: &mlfm_kinematics::HandShape) -> [f64; DOF_COUNT] {
 /// the model tip's depth; every injective one is tried, at most 7 × 5), pairs beyond the gate dropped.
 /// Returns each paired finger with the measured tip's normalised image coordinates; with
 /// `backed_only`, not the pairs of tips whose outline borders unknown depth
-/// ([`mlfm_features::Fingertip::backed`]), which still take part in the pairing.
+/// ([`mlfm_features::Fingertip::backed`]), which still take part in the pairing. A measured tip is
+/// at its contour pixel, or with `at_outline_end` at [`mlfm_features::Fingertip::outline_end`].
 fn pair_fingertips(
     features: &Features,
     camera: &PinholeCamera,
     model_tips: &[DVec3; 5],
     gate: f64,
     backed_only: bool,
+    at_outline_end: bool,
 ) -> Vec<(Finger, (DVec2, Option<DVec3>))> {
     // every tip takes part in the pairing (labels need all five); the unbacked ones' pairs are
     // dropped after it
@@ -1131,7 +1138,7 @@ fn pair_fingertips(
         .fingertips
         .iter()
         .map(|t| {
-            let (u, v) = (t.pixel.0 as f64, t.pixel.1 as f64);
+            let (u, v) = if at_outline_end { t.outline_end } else { (t.pixel.0 as f64, t.pixel.1 as f64) };
             let q = DVec2::new((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy);
             (t.label, q, t.position, t.backed || !backed_only)
         })
@@ -1454,8 +1461,14 @@ impl Tracker {
         let mut x = self.limits.clamp(start).0;
         let mut traces: [Vec<f64>; 3] = Default::default();
         let model_tips = self.model.kinematics.forward(&HandPose(x)).fingertips;
-        let tips =
-            pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, self.params.backed_tips_only);
+        let tips = pair_fingertips(
+            features,
+            &self.camera,
+            &model_tips,
+            self.params.tip_gate_mm,
+            self.params.backed_tips_only,
+            self.params.tips_at_outline_end,
+        );
         let mut poses = [HandPose(x); 3];
         for (level, weights) in levels.iter().enumerate() {
             let started = Instant::now();
@@ -1500,8 +1513,14 @@ impl Tracker {
             return (pose, error);
         }
         let model_tips = self.model.kinematics.forward(&pose).fingertips;
-        let tips =
-            pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, self.params.backed_tips_only);
+        let tips = pair_fingertips(
+            features,
+            &self.camera,
+            &model_tips,
+            self.params.tip_gate_mm,
+            self.params.backed_tips_only,
+            self.params.tips_at_outline_end,
+        );
         let curled = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
             .into_iter()
             .filter(|f| !tips.iter().any(|(g, _)| g == f))
@@ -1664,7 +1683,15 @@ impl Tracker {
     /// Measured fingertips no model fingertip comes near (within the tracking gate, in the image).
     fn unexplained_tips(&self, pose: &HandPose, features: &Features) -> usize {
         let model_tips = self.model.kinematics.forward(pose).fingertips;
-        let paired = pair_fingertips(features, &self.camera, &model_tips, self.params.tip_gate_mm, false).len();
+        let paired = pair_fingertips(
+            features,
+            &self.camera,
+            &model_tips,
+            self.params.tip_gate_mm,
+            false,
+            self.params.tips_at_outline_end,
+        )
+        .len();
         features.fingertips.len().saturating_sub(paired)
     }
 
@@ -1944,6 +1971,7 @@ mod tests {
                 contour_index: 10 * f,
                 label: Some(label),
                 backed: true,
+                outline_end: ((px.x as u32) as f64, (px.y as u32) as f64),
             }
         };
         let features = |reversed: bool| Features {
@@ -1951,7 +1979,7 @@ mod tests {
             ..Features::default()
         };
         for reversed in [false, true] {
-            let pairs = pair_fingertips(&features(reversed), &camera, &model_tips, 40.0, false);
+            let pairs = pair_fingertips(&features(reversed), &camera, &model_tips, 40.0, false, false);
             assert_eq!(pairs.len(), 5, "reversed {reversed}");
             for (finger, (q, _)) in &pairs {
                 // each measured tip paired with the model tip it lies beside
@@ -1964,8 +1992,21 @@ mod tests {
         for (f, t) in shifted.fingertips.iter_mut().enumerate() {
             t.label = Some(Finger::ALL[(f + 1) % 5]);
         }
-        let pairs = pair_fingertips(&shifted, &camera, &model_tips, 40.0, false);
+        let pairs = pair_fingertips(&shifted, &camera, &model_tips, 40.0, false, false);
         assert!(pairs.iter().any(|(f, _)| *f == Finger::Index) && pairs.len() == 4, "{pairs:?}");
+        // at their outline's end, the tips are read there (8 px up: 7 mm at 500 mm), else at the pixel
+        let mut ended = features(false);
+        for t in &mut ended.fingertips {
+            t.outline_end.1 -= 8.0;
+        }
+        let dy = |at_end: bool| {
+            let pairs = pair_fingertips(&ended, &camera, &model_tips, 40.0, false, at_end);
+            assert_eq!(pairs.len(), 5);
+            pairs.iter().map(|(f, (q, _))| q.y * model_tips[f.index()].z - model_tips[f.index()].y).sum::<f64>() / 5.0
+        };
+        // (the contour pixel lies 1 mm beside the model tip, to a pixel)
+        assert!(dy(false).abs() < 2.0, "{}", dy(false));
+        assert!((dy(true) - dy(false) + 8.0 * 500.0 / camera.fy).abs() < 1e-9, "{} {}", dy(true), dy(false));
     }
 
     /// The multi-level objective's analytic gradient matches central differences (every term).
@@ -1982,7 +2023,7 @@ mod tests {
         pose.0[13] += 0.1;
         pose.0[4] += 0.05;
         let model_tips = tracker.model.kinematics.forward(&pose).fingertips;
-        let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0, true);
+        let tips = pair_fingertips(&features, &synth.camera, &model_tips, 40.0, true, false);
         for weights in [
             Weights { tips: 1.0, silhouette: 0.0, surface: 0.0, free: 0.0, depth: 0.0 },
             Weights { tips: 0.0, silhouette: 1.0, surface: 0.0, free: 0.0, depth: 0.0 },

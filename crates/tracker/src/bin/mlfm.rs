@@ -72,6 +72,12 @@ enum Command {
         /// lengths from the first frames (docs/TRACKER.md).
         #[arg(long)]
         fixed_proportions: bool,
+        /// Pair each contour fingertip at its outline's end: where the pixels past it have no depth
+        /// and the background is measured again within 8 px, the middle of that stretch — for depth
+        /// that loses a rim of every fingertip, as colour-stripe decoding (`mlfm range`) does
+        /// (docs/TRACKER.md).
+        #[arg(long)]
+        tips_at_outline_end: bool,
         /// Write an overlay PNG every N frames (0: none).
         #[arg(long, default_value_t = 0)]
         overlay: usize,
@@ -218,6 +224,7 @@ fn run(cli: Cli) -> Result<()> {
             hand_breadth,
             hand_shape,
             fixed_proportions,
+            tips_at_outline_end,
             overlay,
             no_timings,
             threads,
@@ -244,6 +251,7 @@ fn run(cli: Cli) -> Result<()> {
                 ..TrackOptions::default()
             };
             fill_parameter(fill_dropouts_mm)?.apply(&mut options.params.features.segment);
+            options.params.tips_at_outline_end = tips_at_outline_end;
             track(&seq, &out, &hand, (hand_length, hand_breadth), overlay, options)
         }
         Command::Eval { seq, dir } => eval(&seq, &dir),
@@ -335,7 +343,9 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
     // the hand's size and its knuckles from its first frames, as `mlfm track` does
     let first: Vec<Vec<u16>> = frames.iter().take(mlfm_tracker::pipeline::ESTIMATE_FRAMES).cloned().collect();
     let t = Instant::now();
-    let options = mlfm_tracker::pipeline::TrackOptions::default();
+    // depth decoded from colour stripes loses a rim of every fingertip: tips at their outline's end
+    let params = TrackerParams { tips_at_outline_end: matches!(ranging, DemoRanging::Stripes), ..Default::default() };
+    let options = mlfm_tracker::pipeline::TrackOptions { params: params.clone(), ..Default::default() };
     let (length, _) = mlfm_tracker::pipeline::estimate_hand_length(&first, &synth.camera, &options)?;
     let base = mlfm_tracker::pipeline::hand_shape(Side::Right, length)?;
     let (shape, fits) = mlfm_tracker::pipeline::estimate_finger_lengths(&first, &synth.camera, &options, &base)?;
@@ -347,7 +357,7 @@ fn demo(out: &Path, ranging: DemoRanging) -> Result<()> {
         synth.shape.hand_length_mm
     );
     let model = HandModel::new(&shape)?;
-    let mut tracker = Tracker::new(model, synth.camera, TrackerParams::default());
+    let mut tracker = Tracker::new(model, synth.camera, params);
     let mut detector = KeyDetector::new(synth.keyboard, DetectorParams::default());
     let (mut tip_errors, mut e3d, mut ms) = (Vec::new(), Vec::new(), Vec::new());
     let mut presses = Vec::new();
@@ -504,7 +514,7 @@ fn features(depth_path: &Path, camera_path: &Path, out: Option<&Path>, json: boo
         let tips: Vec<serde_json::Value> = f
             .fingertips
             .iter()
-            .map(|t| serde_json::json!({"pixel": [t.pixel.0, t.pixel.1], "position_mm": t.position.map(|p| p.to_array()), "angle_deg": t.angle.to_degrees(), "label": t.label.map(|f| f.name()), "backed": t.backed}))
+            .map(|t| serde_json::json!({"pixel": [t.pixel.0, t.pixel.1], "position_mm": t.position.map(|p| p.to_array()), "angle_deg": t.angle.to_degrees(), "label": t.label.map(|f| f.name()), "backed": t.backed, "outline_end": [t.outline_end.0, t.outline_end.1]}))
             .collect();
         let cut_json = |c: &mlfm_features::WristCut| serde_json::json!({"center_px": [c.center.0, c.center.1], "axis": [c.axis.0, c.axis.1], "limit_px": c.limit});
         let value = serde_json::json!({
