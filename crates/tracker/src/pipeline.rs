@@ -4,7 +4,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use glam::DVec3;
+use glam::{DVec2, DVec3};
 use mlfm_kinematics::{Bone, Finger, HandPose, HandShape, PinholeCamera, Side};
 use mlfm_models::{HandModel, SilhouetteParams, visible_silhouette_into};
 
@@ -764,6 +764,13 @@ pub fn draw_overlay(depth: &[u16], camera: &PinholeCamera, model: &HandModel, fi
             for (dx, dy) in [(d, -5), (d, 5), (-5, d), (5, d)] {
                 put(&mut img, (t.pixel.0 as i64 + dx) as f64, (t.pixel.1 as i64 + dy) as f64, [40, 230, 230]);
             }
+        }
+        // past an unmeasured rim, a line to where the outline ends (Fingertip::outline_end)
+        let (a, b) = (DVec2::new(t.pixel.0 as f64, t.pixel.1 as f64), DVec2::new(t.outline_end.0, t.outline_end.1));
+        let steps = a.distance(b).ceil() as usize;
+        for s in 1..=steps {
+            let q = a.lerp(b, s as f64 / steps as f64);
+            put(&mut img, q.x, q.y, [40, 230, 230]);
         }
     }
     let Some(pose) = fit.pose else { return img };
