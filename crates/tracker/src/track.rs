@@ -1461,14 +1461,7 @@ impl Tracker {
         let mut x = self.limits.clamp(start).0;
         let mut traces: [Vec<f64>; 3] = Default::default();
         let model_tips = self.model.kinematics.forward(&HandPose(x)).fingertips;
-        let tips = pair_fingertips(
-            features,
-            &self.camera,
-            &model_tips,
-            self.params.tip_gate_mm,
-            self.params.backed_tips_only,
-            self.params.tips_at_outline_end,
-        );
+        let tips = self.pair_tips(features, &model_tips, self.params.backed_tips_only);
         let mut poses = [HandPose(x); 3];
         for (level, weights) in levels.iter().enumerate() {
             let started = Instant::now();
@@ -1513,14 +1506,7 @@ impl Tracker {
             return (pose, error);
         }
         let model_tips = self.model.kinematics.forward(&pose).fingertips;
-        let tips = pair_fingertips(
-            features,
-            &self.camera,
-            &model_tips,
-            self.params.tip_gate_mm,
-            self.params.backed_tips_only,
-            self.params.tips_at_outline_end,
-        );
+        let tips = self.pair_tips(features, &model_tips, self.params.backed_tips_only);
         let curled = [Finger::Index, Finger::Middle, Finger::Ring, Finger::Little]
             .into_iter()
             .filter(|f| !tips.iter().any(|(g, _)| g == f))
@@ -1680,18 +1666,21 @@ impl Tracker {
         self.surface_error(pose, &features.samples) + 2.0 * self.unexplained_tips(pose, features) as f64
     }
 
+    /// [`pair_fingertips`] with the tracker's camera, gate and tip reading.
+    fn pair_tips(
+        &self,
+        features: &Features,
+        model_tips: &[DVec3; 5],
+        backed_only: bool,
+    ) -> Vec<(Finger, (DVec2, Option<DVec3>))> {
+        let p = &self.params;
+        pair_fingertips(features, &self.camera, model_tips, p.tip_gate_mm, backed_only, p.tips_at_outline_end)
+    }
+
     /// Measured fingertips no model fingertip comes near (within the tracking gate, in the image).
     fn unexplained_tips(&self, pose: &HandPose, features: &Features) -> usize {
         let model_tips = self.model.kinematics.forward(pose).fingertips;
-        let paired = pair_fingertips(
-            features,
-            &self.camera,
-            &model_tips,
-            self.params.tip_gate_mm,
-            false,
-            self.params.tips_at_outline_end,
-        )
-        .len();
+        let paired = self.pair_tips(features, &model_tips, false).len();
         features.fingertips.len().saturating_sub(paired)
     }
 
