@@ -424,11 +424,24 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // each pixel's colour, then a bit per pixel where it differs from the one before (without a
         // branch per pixel: stripes change every few pixels), then the runs between those bits
         classes.clear();
-        classes.extend(row.iter().map(|p| class(*p)));
+        if unmix.is_none() {
+            classes.extend(row.iter().map(|p| {
+                let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
+                let c = (p[0] as u16 >= t) as usize
+                    | ((p[1] as u16 >= t) as usize) << 1
+                    | ((p[2] as u16 >= t) as usize) << 2;
+                shown[c]
+            }));
+        } else {
+            classes.extend(row.iter().map(|p| class(*p)));
+        }
         changes.clear();
         changes.extend((0..w.div_ceil(64)).map(|k| {
             let (lo, hi) = (64 * k, (64 * k + 64).min(w));
-            (lo.max(1)..hi).fold(0u64, |bits, x| bits | ((classes[x] != classes[x - 1]) as u64) << (x - lo))
+            let from = lo.max(1);
+            let (now, before) = (&classes[from..hi], &classes[from - 1..hi - 1]);
+            let shift = from - lo;
+            now.iter().zip(before).enumerate().fold(0u64, |bits, (j, (a, b))| bits | ((a != b) as u64) << (j + shift))
         }));
         let mut runs: Vec<Run> = Vec::new();
         let mut start = 0;
@@ -538,13 +551,29 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // edges between consecutive stripes
         edges.clear();
         // the colour gradient along the row (central differences of linear light, 0 at the ends)
-        lin.clear();
-        lin.extend(row.iter().map(|p| linear(*p)));
-        gradient.clear();
         gradient.resize(w, 0.0);
-        for x in 1..w.saturating_sub(1) {
-            let (a, b) = (lin[x - 1], lin[x + 1]);
-            gradient[x] = (b[0] - a[0]).abs() + (b[1] - a[1]).abs() + (b[2] - a[2]).abs();
+        if let Some(g) = gradient.first_mut() {
+            *g = 0.0;
+        }
+        if let Some(g) = gradient.last_mut() {
+            *g = 0.0;
+        }
+        let inner = gradient.get_mut(1..w.saturating_sub(1)).unwrap_or_default();
+        if unmix.is_none() {
+            // linear light is a table look-up per byte: no row of it needed
+            for (g, pair) in inner.iter_mut().zip(row.windows(3)) {
+                let (a, b) = (pair[0], pair[2]);
+                *g = (table[b[0] as usize] - table[a[0] as usize]).abs()
+                    + (table[b[1] as usize] - table[a[1] as usize]).abs()
+                    + (table[b[2] as usize] - table[a[2] as usize]).abs();
+            }
+        } else {
+            lin.clear();
+            lin.extend(row.iter().map(|p| linear(*p)));
+            for (g, pair) in inner.iter_mut().zip(lin.windows(3)) {
+                let (a, b) = (pair[0], pair[2]);
+                *g = (b[0] - a[0]).abs() + (b[1] - a[1]).abs() + (b[2] - a[2]).abs();
+            }
         }
         let grad = |x: usize| gradient[x];
         // the last edge's undistorted ray: where the next one's undistortion starts
@@ -690,29 +719,46 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
 /// row of each column kept; the fill writes only rows already passed, so what it reads is the decoded
 /// map.
 fn fill_along_stripes(out: &mut Decoded, w: usize, h: usize, max_gap: usize, max_step: f64) {
-    if max_gap == 0 || w == 0 {
+    if max_gap == 0 || w == 0 || h >= u32::MAX as usize {
         return;
     }
-    let mut last = vec![usize::MAX; w];
+    // per column the last decoded row (u32::MAX: none yet), and per pixel of a row whether a gap of
+    // 1..=max_gap rows ends there: one pass without a branch, then the few gaps
+    let max_gap = max_gap.min(u32::MAX as usize - 1) as u32;
+    let mut last = vec![u32::MAX; w];
+    let mut gaps = vec![0u8; w.next_multiple_of(8)];
     for y in 0..h {
-        for (x, last) in last.iter_mut().enumerate() {
-            let z = out.depth[y * w + x];
-            if z <= 0.0 {
-                continue;
-            }
-            let a = std::mem::replace(last, y);
-            if a == usize::MAX || y - a < 2 || y - a - 1 > max_gap {
-                continue;
-            }
-            let za = out.depth[a * w + x];
-            if f64::from((z - za).abs()) > max_step {
-                continue;
-            }
-            let span = (y - a) as f32;
-            for k in 1..y - a {
-                let i = (a + k) * w + x;
-                out.depth[i] = za + (z - za) * (k as f32 / span);
-                out.confidence[i] = FILLED_CONFIDENCE;
+        let y32 = y as u32;
+        let row = &out.depth[y * w..(y + 1) * w];
+        for ((z, last), gap) in row.iter().zip(last.iter_mut()).zip(gaps.iter_mut()) {
+            let decoded = *z > 0.0;
+            let a = *last;
+            let span = y32.wrapping_sub(a);
+            *gap = (decoded & (a != u32::MAX) & (span >= 2) & (span - 1 <= max_gap)) as u8;
+            *last = if decoded { y32 } else { a };
+        }
+        for g in 0..w.div_ceil(8) {
+            let mut word = u64::from_le_bytes(gaps[8 * g..8 * g + 8].try_into().unwrap_or([0; 8]));
+            while word != 0 {
+                let byte = word.trailing_zeros() as usize / 8;
+                word &= !(0xff << (8 * byte));
+                let x = 8 * g + byte;
+                // the row before this one: the previous decoded row of the column is the last before
+                // the gap, which `last` no longer holds (it holds y)
+                let mut a = y - 1;
+                while out.depth[a * w + x] <= 0.0 {
+                    a -= 1;
+                }
+                let (z, za) = (out.depth[y * w + x], out.depth[a * w + x]);
+                if f64::from((z - za).abs()) > max_step {
+                    continue;
+                }
+                let span = (y - a) as f32;
+                for k in 1..y - a {
+                    let i = (a + k) * w + x;
+                    out.depth[i] = za + (z - za) * (k as f32 / span);
+                    out.confidence[i] = FILLED_CONFIDENCE;
+                }
             }
         }
     }
@@ -845,37 +891,68 @@ fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64, para
 /// two below (zeros beyond the image), into `cleared`.
 fn streaks_of_row(z_row: &[f32], rows: [&[f32]; 4], max_step: f64, cleared: &mut Vec<usize>) {
     cleared.clear();
-    for (x, z) in z_row.iter().enumerate() {
-        let z = *z;
-        if z <= 0.0 {
-            continue;
+    let n = z_row.len();
+    let rows = rows.map(|r| &r[..n]);
+    // `|z − median| as f64 > max_step` as a test in f32: against the greatest f32 not above max_step
+    let mut step = max_step as f32;
+    if f64::from(step) > max_step {
+        step = step.next_down();
+    }
+    // (depths are never NaN: `f32::min` and `max` would add the branches NaN needs)
+    let min = |a: f32, b: f32| if a < b { a } else { b };
+    let max = |a: f32, b: f32| if a > b { a } else { b };
+    // most decoded pixels have all four neighbours decoded: their test (the median of four: the mean
+    // of the middle two) without a branch, in blocks of 64 with a bit per pixel to clear and one per
+    // pixel to look at again (a neighbour unknown)
+    for base in (0..n).step_by(64) {
+        let end = (base + 64).min(n);
+        // per pixel 1: clear, 2: look again (a flag array the loop can fill in vector registers)
+        let mut flags = [0u8; 64];
+        let zs = &z_row[base..end];
+        let [r0, r1, r2, r3] = rows.map(|r| &r[base..end]);
+        for (j, f) in flags[..end - base].iter_mut().enumerate() {
+            let z = zs[j];
+            let [a, b, c, d] = [r0[j], r1[j], r2[j], r3[j]];
+            let (lo, hi) = (min(min(a, b), min(c, d)), max(max(a, b), max(c, d)));
+            let median = 0.5 * (a + b + c + d - lo - hi);
+            let decoded = z > 0.0;
+            let all = lo > 0.0;
+            let far = (z - median).abs() > step;
+            *f = (decoded & all & far) as u8 | ((decoded & !all) as u8) << 1;
         }
-        let values = [rows[0][x], rows[1][x], rows[2][x], rows[3][x]];
-        let median = if values.iter().all(|v| *v > 0.0) {
-            // the mean of the middle two: the sum less the least and the greatest
-            let [a, b, c, d] = values;
-            let (lo, hi) = (a.min(b).min(c.min(d)), a.max(b).max(c.max(d)));
-            0.5 * (a + b + c + d - lo - hi)
-        } else {
-            let mut around = [0f32; 4];
-            let mut n = 0;
-            for v in values {
-                if v > 0.0 {
-                    around[n] = v;
-                    n += 1;
+        // eight flags at a time: most blocks have none
+        for (g, group) in flags.chunks_exact(8).enumerate() {
+            let mut word = u64::from_le_bytes(group.try_into().unwrap_or([0; 8]));
+            while word != 0 {
+                let byte = word.trailing_zeros() as usize / 8;
+                let flag = (word >> (8 * byte)) as u8;
+                word &= !(0xff << (8 * byte));
+                let x = base + 8 * g + byte;
+                if flag & 1 == 1 {
+                    cleared.push(x);
+                    continue;
+                }
+                let z = z_row[x];
+                let mut around = [0f32; 4];
+                let mut count = 0;
+                for v in [rows[0][x], rows[1][x], rows[2][x], rows[3][x]] {
+                    if v > 0.0 {
+                        around[count] = v;
+                        count += 1;
+                    }
+                }
+                let median = match count {
+                    2 => 0.5 * (around[0] + around[1]),
+                    3 => {
+                        let [a, b, c] = [around[0], around[1], around[2]];
+                        a.min(b).max(a.max(b).min(c))
+                    }
+                    _ => continue,
+                };
+                if ((z - median) as f64).abs() > max_step {
+                    cleared.push(x);
                 }
             }
-            match n {
-                2 => 0.5 * (around[0] + around[1]),
-                3 => {
-                    let [a, b, c] = [around[0], around[1], around[2]];
-                    a.min(b).max(a.max(b).min(c))
-                }
-                _ => continue,
-            }
-        };
-        if ((z - median) as f64).abs() > max_step {
-            cleared.push(x);
         }
     }
 }
