@@ -178,8 +178,8 @@ impl FreeSpace {
         if !self.valid || !p.is_finite() {
             return None;
         }
-        let x = (p.x.round() - self.x0 as f64).clamp(0.0, (self.w - 1) as f64) as usize;
-        let y = (p.y.round() - self.y0 as f64).clamp(0.0, (self.h - 1) as f64) as usize;
+        let x = (round(p.x) - self.x0 as f64).clamp(0.0, (self.w - 1) as f64) as usize;
+        let y = (round(p.y) - self.y0 as f64).clamp(0.0, (self.h - 1) as f64) as usize;
         let i = y * self.w + x;
         let n = self.nearest[i];
         if n == NONE || n as usize == i {
@@ -189,11 +189,31 @@ impl FreeSpace {
     }
 }
 
+/// `x.round()` (halves away from zero) for a finite `x`, without the library call `round` compiles to
+/// on baseline x86-64: the same value for |x| < 2⁵², and beyond that a value past every image border
+/// (which the callers clamp).
+fn round(x: f64) -> f64 {
+    let x = x.clamp(-1e15, 1e15);
+    let t = x as i64 as f64;
+    let frac = x - t;
+    t + f64::from(u8::from(frac >= 0.5)) - f64::from(u8::from(frac <= -0.5))
+}
+
 #[cfg(test)]
 mod tests {
     use glam::DVec3;
 
     use super::*;
+
+    #[test]
+    fn round_matches_the_library_round() {
+        let mut values =
+            vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, 0.49999999999999994, -0.49999999999999994, 1e14 + 0.5];
+        values.extend((-2000..2000).map(|k| k as f64 * 0.25 + 0.001 * (k % 7) as f64));
+        for x in values {
+            assert_eq!(round(x), x.round(), "{x}");
+        }
+    }
 
     #[test]
     fn nearest_occupied_pixel_is_exact_on_a_block() {

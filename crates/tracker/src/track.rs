@@ -905,7 +905,8 @@ impl MultiLevel<'_> {
             if px.x < 0.0 || px.y < 0.0 || px.x >= c.width as f64 || px.y >= c.height as f64 {
                 continue;
             }
-            let cell = (px.y as usize / CELL) * gw + px.x as usize / CELL;
+            // (through i64: one conversion instruction, where one to usize takes several)
+            let cell = (px.y as i64 as usize / CELL) * gw + px.x as i64 as usize / CELL;
             // the nearest front-facing vertex of each cell (the facing test only for a nearer one)
             if (p.z as f32) < self.zbuffer[cell].0 && self.normals[k].dot(*p) < 0.0 {
                 self.zbuffer[cell] = (p.z as f32, k as u32);
