@@ -229,14 +229,34 @@ pub(crate) fn project_onto_surface(field: &HandField<'_>, mesh: &mut TriangleMes
 /// |value| in such a configuration is flipped to the other side (a change of the surface below one
 /// cell), until none is left.
 fn remove_ambiguities(values: &mut [f64], nx: usize, ny: usize, nz: usize) {
+    // the grid offsets of a cell's corners, in the order of `corners` below
+    const CORNER_OFFSETS: [(usize, usize, usize); 8] =
+        [(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0), (0, 0, 1), (1, 0, 1), (0, 1, 1), (1, 1, 1)];
     let idx = |i: usize, j: usize, k: usize| (k * ny + j) * nx + i;
     const CUBE_EDGES: [(usize, usize); 12] =
         [(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0, 4), (1, 5), (2, 6), (3, 7)];
+    // a cell is looked at again only when one of its corners flipped since it was last looked at:
+    // with the same corners it is as unambiguous as it was (the first pass looks at every cell)
+    let (cx, cy, cz) = (nx - 1, ny - 1, nz - 1);
+    let mut dirty = vec![true; cx * cy * cz];
+    let mark = |dirty: &mut [bool], (i, j, k): (usize, usize, usize)| {
+        for k in k.saturating_sub(1)..=k.min(cz - 1) {
+            for j in j.saturating_sub(1)..=j.min(cy - 1) {
+                for i in i.saturating_sub(1)..=i.min(cx - 1) {
+                    dirty[(k * cy + j) * cx + i] = true;
+                }
+            }
+        }
+    };
     for _pass in 0..16 {
         let mut changed = false;
         for k in 0..nz - 1 {
             for j in 0..ny - 1 {
                 for i in 0..nx - 1 {
+                    let cell = (k * cy + j) * cx + i;
+                    if !std::mem::replace(&mut dirty[cell], false) {
+                        continue;
+                    }
                     let corners: [usize; 8] = [
                         idx(i, j, k),
                         idx(i + 1, j, k),
@@ -267,9 +287,13 @@ fn remove_ambiguities(values: &mut [f64], nx: usize, ny: usize, nz: usize) {
                             if inside[start] != side || group[start] != usize::MAX {
                                 continue;
                             }
-                            let mut stack = vec![start];
+                            // (each corner goes on the stack once: eight places)
+                            let (mut stack, mut top) = ([0usize; 8], 1);
+                            stack[0] = start;
                             group[start] = groups;
-                            while let Some(c) = stack.pop() {
+                            while top > 0 {
+                                top -= 1;
+                                let c = stack[top];
                                 for (a, b) in CUBE_EDGES {
                                     let other = if a == c {
                                         b
@@ -280,7 +304,8 @@ fn remove_ambiguities(values: &mut [f64], nx: usize, ny: usize, nz: usize) {
                                     };
                                     if inside[other] == side && group[other] == usize::MAX {
                                         group[other] = groups;
-                                        stack.push(other);
+                                        stack[top] = other;
+                                        top += 1;
                                     }
                                 }
                             }
@@ -295,6 +320,8 @@ fn remove_ambiguities(values: &mut [f64], nx: usize, ny: usize, nz: usize) {
                         let c = corners[weakest];
                         values[c] = if values[c] < 0.0 { 1e-9 } else { -1e-9 };
                         changed = true;
+                        let (a, b, d) = CORNER_OFFSETS[weakest];
+                        mark(&mut dirty, (i + a, j + b, k + d));
                     }
                 }
             }
