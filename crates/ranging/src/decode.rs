@@ -243,13 +243,31 @@ impl<'a> EdgePlanes<'a> {
     /// distortion (the same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with
     /// distortion, the ray undistorted by Newton's method from `near` (the last edge's along the
     /// line, updated here).
+    ///
+    /// The pixel is at `along` on line `line` of `lines`; `across` is [`EdgePlanes::line_term`] of
+    /// that line (the division the whole line shares, done once per line).
     #[inline(always)]
-    fn depth(&self, pixel: DVec2, i: usize, near: &mut Option<DVec2>) -> Option<f64> {
+    fn depth(
+        &self,
+        lines: Lines,
+        along: f64,
+        line: usize,
+        across: f64,
+        i: usize,
+        near: &mut Option<DVec2>,
+    ) -> Option<f64> {
         let camera = &self.rig.camera;
         let ray = if self.pinhole_camera {
-            let ny = (pixel.y - camera.cy) / camera.fy;
-            DVec3::new((pixel.x - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0)
+            // (pixel.x − cx) / fx − skew · ny and ny = (pixel.y − cy) / fy, one of them the line's
+            if lines.transposed {
+                let ny = (along - camera.cy) / camera.fy;
+                DVec3::new(across - camera.skew * ny, ny, 1.0)
+            } else {
+                let ny = across;
+                DVec3::new((along - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0)
+            }
         } else {
+            let pixel = lines.pixel(along, line);
             let n = match *near {
                 Some(guess) => camera.normalise_near(pixel, guess),
                 None => camera.normalise(pixel),
@@ -278,6 +296,13 @@ impl<'a> EdgePlanes<'a> {
         (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z)
     }
 
+    /// The part of a pixel's normalised coordinates that a whole line shares (camera without
+    /// distortion): `(y − cy) / fy` of an image row, `(x − cx) / fx` of an image column.
+    fn line_term(&self, lines: Lines, line: usize) -> f64 {
+        let camera = &self.rig.camera;
+        if lines.transposed { (line as f64 - camera.cx) / camera.fx } else { (line as f64 - camera.cy) / camera.fy }
+    }
+
     /// The camera-frame point of an undistorted camera ray (`(x, y, 1)`) on edge `i`'s plane, within
     /// the depth range.
     fn triangulate_ray(&self, ray: DVec3, i: usize) -> Option<DVec3> {
@@ -304,11 +329,16 @@ fn pack(colors: impl Iterator<Item = u8>) -> u64 {
 /// channel at or above it counts as lit, as [`classify`] decides), and whether `m` is lit at all.
 fn byte_thresholds(table: &[f64], min_signal: f64) -> [(u8, bool); 256] {
     let mut out = [(0u8, false); 256];
+    // for an increasing table (any positive gamma) the least passing byte only moves up with m (a
+    // brighter maximum needs a brighter channel): the search for each m starts where the last ended
+    let increasing = table.windows(2).all(|p| p[0] < p[1]);
+    let mut t = 0;
     for m in 0..256 {
         let max = table[m];
         let lit = max >= min_signal;
         // classify: c / max > 0.5; the table is increasing, so the bytes that pass form a tail
-        let t = (0..256).find(|&v| table[v] / max > 0.5).unwrap_or(256);
+        let from = if increasing { t } else { 0 };
+        t = (from..256).find(|&v| table[v] / max > 0.5).unwrap_or(256);
         out[m] = (t.min(255) as u8, lit && t < 256);
     }
     out
@@ -578,6 +608,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         let grad = |x: usize| gradient[x];
         // the last edge's undistorted ray: where the next one's undistortion starts
         let mut near: Option<DVec2> = None;
+        let across = edge_planes.line_term(lines, y);
         pair_edges.clear();
         pair_edges.resize(runs.len(), u32::MAX);
         for (k, pair) in runs.windows(2).enumerate() {
@@ -589,17 +620,19 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             // second's first (a wider search reaches the next edge when stripes are 2–3 px wide)
             let (lo, hi) = (pair[0].end.saturating_sub(1).max(1), pair[1].start.min(w - 2));
             // (the last of equal maxima)
-            let mut peak = lo;
+            let (mut peak, mut g_peak) = (lo, grad(lo));
             for x in lo + 1..=hi {
-                if grad(x) >= grad(peak) {
-                    peak = x;
-                }
+                // (selects, not a branch: which of two or three pixels wins is a coin toss)
+                let g = grad(x);
+                let later = g >= g_peak;
+                peak = if later { x } else { peak };
+                g_peak = if later { g } else { g_peak };
             }
-            let (g0, g1, g2) = (grad(peak.saturating_sub(1)), grad(peak), grad(peak + 1));
+            let (g0, g1, g2) = (grad(peak.saturating_sub(1)), g_peak, grad(peak + 1));
             let denom = g0 - 2.0 * g1 + g2;
             let shift = if denom.abs() > 1e-12 { (0.5 * (g0 - g2) / denom).clamp(-0.5, 0.5) } else { 0.0 };
-            let xe = peak as f64 + shift;
-            if let Some(z) = edge_planes.depth(lines.pixel(xe, y), b, &mut near) {
+            let xe = peak as i64 as f64 + shift;
+            if let Some(z) = edge_planes.depth(lines, xe, y, across, b, &mut near) {
                 pair_edges[k] = edges.len() as u32;
                 edges.push((xe, z));
                 let xi = round_up_half(xe.max(0.0)).min(w - 1);
@@ -618,7 +651,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             // the edge with the run before is this run's left end, the one with the run after its
             // right end (each on its side of the run's middle): an edge can lie a pixel or two past
             // the run, where a blurred mix of the two colours separates them
-            let mid = 0.5 * (r.start + r.end) as f64;
+            let mid = 0.5 * (r.start + r.end) as i64 as f64;
             let before = k.checked_sub(1).map_or(u32::MAX, |j| pair_edges[j]);
             let [left, right] = [before, pair_edges[k]].map(|e| (e != u32::MAX).then_some(e as usize));
             let left = left.filter(|e| edges[*e].0 < mid);
@@ -658,7 +691,9 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let mut fill = |from: (f64, f64), s: f64, (c, x1): (f64, f64), xs: std::ops::Range<usize>| {
                 for x in xs {
                     // (a steep slope carried over a few pixels can leave the depth range: no depth)
-                    let z = from.1 + s * (x as f64 - from.0) + c * (x as f64 - from.0) * (x as f64 - x1);
+                    // (through i64: one conversion instruction, where one from usize takes several)
+                    let xf = x as i64 as f64;
+                    let z = from.1 + s * (xf - from.0) + c * (xf - from.0) * (xf - x1);
                     if confidence_row[x] == 0.0 && z >= params.z_range.0 && z <= params.z_range.1 {
                         depth_row[x] = z as f32;
                         confidence_row[x] = 0.4;
@@ -683,7 +718,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let b = b.min(w).max(a);
             let (depth, confidence) = (&mut depth_row[a..b], &mut confidence_row[a..b]);
             for (k, (z, c)) in depth.iter_mut().zip(confidence.iter_mut()).enumerate() {
-                let t = ((a + k) as f64 - xa) / (xb - xa);
+                let t = ((a + k) as i64 as f64 - xa) / (xb - xa);
                 let empty = *c == 0.0;
                 *z = if empty { (za + (zb - za) * t) as f32 } else { *z };
                 *c = if empty { 0.5 } else { *c };
@@ -1155,6 +1190,19 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    #[test]
+    fn byte_thresholds_are_each_bytes_least_passing_byte() {
+        for gamma in [0.0, -1.0, 0.5, 1.0, 1.8, 2.2, 2.4, 3.0, f64::NAN] {
+            let table: [f64; 256] = std::array::from_fn(|v| (v as f64 / 255.0).powf(gamma));
+            let fast = byte_thresholds(&table, 0.04);
+            for (m, (t, lit)) in fast.iter().enumerate() {
+                let max = table[m];
+                let full = (0..256).find(|&v| table[v] / max > 0.5).unwrap_or(256);
+                assert_eq!((*t, *lit), (full.min(255) as u8, max >= 0.04 && full < 256), "gamma {gamma}, byte {m}");
+            }
+        }
+    }
 
     proptest! {
         /// On any map the fill keeps every decoded pixel as it was, writes only pixels that had no

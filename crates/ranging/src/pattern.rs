@@ -114,9 +114,10 @@ impl Pattern {
         if let Some(i) = (1..self.colors.len()).find(|i| self.colors[*i] == self.colors[i - 1]) {
             return Err(format!("stripes {} and {i} have the same colour (no edge between them)", i - 1));
         }
-        let mut seen = std::collections::HashMap::new();
+        // (the windows as borrowed slices: no copy per window; `decode` checks its window each call)
+        let mut seen = std::collections::HashMap::with_capacity(self.colors.len());
         for (i, w) in self.colors.windows(window).enumerate() {
-            if let Some(j) = seen.insert(w.to_vec(), i) {
+            if let Some(j) = seen.insert(w, i) {
                 return Err(format!("the stripes from {j} and from {i} repeat the same {window} colours"));
             }
         }
