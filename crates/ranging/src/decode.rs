@@ -516,11 +516,22 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // run r is stripe i + (r − k) of each window starting at run k that holds it; in the order
         // of the windows, the first among equals kept
         for (r, run) in runs.iter_mut().enumerate() {
+            let lo = (r + 1).saturating_sub(n);
+            let candidates = starts[lo..=r]
+                .iter()
+                .enumerate()
+                .filter(|(_, start)| **start != u32::MAX)
+                .map(|(j, start)| *start as usize + r - (lo + j));
+            // most runs' windows all agree: their index without the tally
+            let mut agreed = candidates.clone();
+            let first = agreed.next();
+            if agreed.all(|i| Some(i) == first) {
+                run.index = first;
+                continue;
+            }
             let mut votes = Votes::default();
-            for (k, start) in starts.iter().enumerate().take(r + 1).skip((r + 1).saturating_sub(n)) {
-                if *start != u32::MAX {
-                    votes.add(*start as usize + r - k);
-                }
+            for i in candidates {
+                votes.add(i);
             }
             run.index = votes.best();
         }
