@@ -601,12 +601,16 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
         let inner = gradient.get_mut(1..w.saturating_sub(1)).unwrap_or_default();
         if unmix.is_none() {
-            // linear light is a table look-up per byte: no row of it needed
-            for (g, pair) in inner.iter_mut().zip(row.windows(3)) {
-                let (a, b) = (pair[0], pair[2]);
-                *g = (table[b[0] as usize] - table[a[0] as usize]).abs()
-                    + (table[b[1] as usize] - table[a[1] as usize]).abs()
-                    + (table[b[2] as usize] - table[a[2] as usize]).abs();
+            // linear light is a table look-up per byte: no row of it needed, each pixel's looked up
+            // once and kept for the gradient two pixels on
+            let lin = |p: [u8; 3]| [table[p[0] as usize], table[p[1] as usize], table[p[2] as usize]];
+            if let [first, second, rest @ ..] = row {
+                let (mut a, mut m) = (lin(*first), lin(*second));
+                for (g, p) in inner.iter_mut().zip(rest) {
+                    let b = lin(*p);
+                    *g = (b[0] - a[0]).abs() + (b[1] - a[1]).abs() + (b[2] - a[2]).abs();
+                    (a, m) = (m, b);
+                }
             }
         } else {
             lin.clear();
