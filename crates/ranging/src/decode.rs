@@ -33,7 +33,7 @@
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
-use crate::{Orientation, Rig};
+use crate::{Orientation, Rig, Undistorted};
 
 /// Settings of [`decode`].
 #[derive(Debug, Clone, PartialEq)]
@@ -241,8 +241,8 @@ impl<'a> EdgePlanes<'a> {
 
     /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without
     /// distortion (the same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with
-    /// distortion, the ray undistorted by Newton's method from `near` (the last edge's along the
-    /// line, updated here).
+    /// distortion, the ray undistorted by Newton's method started from `near` (the last edge's
+    /// along the line, [`crate::Device::normalise_along`], updated here).
     ///
     /// The pixel is at `along` on line `line` of `lines`; `across` is [`EdgePlanes::line_term`] of
     /// that line (the division the whole line shares, done once per line).
@@ -254,7 +254,7 @@ impl<'a> EdgePlanes<'a> {
         line: usize,
         across: f64,
         i: usize,
-        near: &mut Option<DVec2>,
+        near: &mut Option<Undistorted>,
     ) -> Option<f64> {
         let camera = &self.rig.camera;
         let ray = if self.pinhole_camera {
@@ -267,12 +267,7 @@ impl<'a> EdgePlanes<'a> {
                 DVec3::new((along - camera.cx) / camera.fx - camera.skew * ny, ny, 1.0)
             }
         } else {
-            let pixel = lines.pixel(along, line);
-            let n = match *near {
-                Some(guess) => camera.normalise_near(pixel, guess),
-                None => camera.normalise(pixel),
-            };
-            *near = Some(n);
+            let n = camera.normalise_along(lines.pixel(along, line), near);
             DVec3::new(n.x, n.y, 1.0)
         };
         let Some(&(normal, d)) = self.planes.get(i) else {
@@ -622,7 +617,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         }
         let grad = |x: usize| gradient[x];
         // the last edge's undistorted ray: where the next one's undistortion starts
-        let mut near: Option<DVec2> = None;
+        let mut near: Option<Undistorted> = None;
         let across = edge_planes.line_term(lines, y);
         pair_edges.clear();
         pair_edges.resize(runs.len(), u32::MAX);

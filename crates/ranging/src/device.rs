@@ -92,26 +92,13 @@ impl Device {
         if self.distortion == [0.0; 5] {
             return distorted;
         }
-        let [k1, k2, p1, p2, k3] = self.distortion;
         let mut n = if guess.is_finite() { guess } else { distorted };
         for _ in 0..8 {
             let error = self.distort(n) - distorted;
             if error.length_squared() < 1e-24 {
                 return n;
             }
-            // the Jacobian of `distort` at n
-            let (x, y) = (n.x, n.y);
-            let r2 = x * x + y * y;
-            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
-            let dradial = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
-            let (a, b) = (
-                radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x,
-                2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y,
-            );
-            let (c, d) = (
-                2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y,
-                radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x,
-            );
+            let [a, b, c, d] = self.distortion_jacobian(n);
             let det = a * d - b * c;
             if !det.is_finite() || det.abs() < 1e-12 {
                 break;
@@ -121,9 +108,80 @@ impl Device {
         self.normalise(pixel)
     }
 
+    /// [`Device::normalise_near`] along a line of pixels: Newton's method started from the last
+    /// pixel's result moved by the inverse Jacobian it ended with (the first Newton step, without
+    /// evaluating the distortion there again), which leaves one or two steps to the same precision
+    /// (a residual under 1e-12); `last` is updated. The fixed-point iteration where Newton's does not
+    /// converge in eight steps.
+    pub fn normalise_along(&self, pixel: DVec2, last: &mut Option<Undistorted>) -> DVec2 {
+        let y = (pixel.y - self.cy) / self.fy;
+        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
+        let distorted = DVec2::new(x, y);
+        if self.distortion == [0.0; 5] {
+            return distorted;
+        }
+        let (mut n, mut inverse) = match *last {
+            Some(u) => {
+                let d = distorted - u.distorted;
+                (
+                    u.normalised
+                        + DVec2::new(u.inverse[0] * d.x + u.inverse[1] * d.y, u.inverse[2] * d.x + u.inverse[3] * d.y),
+                    u.inverse,
+                )
+            }
+            None => (distorted, [1.0, 0.0, 0.0, 1.0]),
+        };
+        for _ in 0..8 {
+            if !n.is_finite() {
+                break;
+            }
+            let error = self.distort(n) - distorted;
+            if error.length_squared() < 1e-24 {
+                *last = Some(Undistorted { distorted, normalised: n, inverse });
+                return n;
+            }
+            let [a, b, c, d] = self.distortion_jacobian(n);
+            let det = a * d - b * c;
+            if !det.is_finite() || det.abs() < 1e-12 {
+                break;
+            }
+            let inv_det = 1.0 / det;
+            inverse = [d * inv_det, -b * inv_det, -c * inv_det, a * inv_det];
+            n -= DVec2::new(inverse[0] * error.x + inverse[1] * error.y, inverse[2] * error.x + inverse[3] * error.y);
+        }
+        *last = None;
+        self.normalise(pixel)
+    }
+
+    /// The Jacobian of [`Device::distort`] at `n`, row-major.
+    fn distortion_jacobian(&self, n: DVec2) -> [f64; 4] {
+        let [k1, k2, p1, p2, k3] = self.distortion;
+        let (x, y) = (n.x, n.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        let dradial = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);
+        let cross = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
+        [
+            radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x,
+            cross,
+            cross,
+            radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x,
+        ]
+    }
+
     /// The viewing ray of a pixel in the device's frame, scaled to z = 1.
     pub fn ray(&self, pixel: DVec2) -> DVec3 {
         let n = self.normalise(pixel);
         DVec3::new(n.x, n.y, 1.0)
     }
+}
+
+/// A pixel undistorted by [`Device::normalise_along`], kept to start the next one along the line:
+/// its normalised distorted coordinates, the undistorted result, and the inverse of the distortion's
+/// Jacobian (row-major) at the last Newton step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Undistorted {
+    distorted: DVec2,
+    normalised: DVec2,
+    inverse: [f64; 4],
 }

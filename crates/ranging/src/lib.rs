@@ -52,7 +52,7 @@ mod simulate;
 
 pub use calibrate::{CrosstalkFit, calibrate_crosstalk};
 pub use decode::{DecodeParams, DecodeScore, Decoded, FILLED_CONFIDENCE, Identity, decode, depth_error, score};
-pub use device::Device;
+pub use device::{Device, Undistorted};
 pub use error::Error;
 pub use pattern::{Orientation, PALETTE, Pattern, de_bruijn, de_bruijn_stripes, parse_hex_color};
 pub use rig::Rig;

@@ -67,6 +67,22 @@ proptest! {
         prop_assert!((n - glam::DVec2::new(x, y)).length() < 1e-9, "{n} vs {x} {y}");
     }
 
+    /// Undistortion along a line, each pixel started from the last one's result and inverse Jacobian,
+    /// lands where the fixed-point iteration does for every pixel of the line.
+    #[test]
+    fn normalise_along_agrees(x in -0.5f64..0.5, y in -0.4f64..0.4, k1 in -0.3f64..0.3, k2 in -0.1f64..0.1,
+                              p1 in -0.005f64..0.005, p2 in -0.005f64..0.005,
+                              steps in prop::collection::vec(-12.0f64..12.0, 1..12)) {
+        let d = Device { skew: 0.001, distortion: [k1, k2, p1, p2, 0.0], ..Device::pinhole(640, 480, 575.0, 570.0, 319.5, 239.5) };
+        let mut pixel = d.project(DVec3::new(x, y, 1.0));
+        let mut last = None;
+        for step in steps {
+            let n = d.normalise_along(pixel, &mut last);
+            prop_assert!((n - d.normalise(pixel)).length() < 1e-10, "{n} vs {} at {pixel}", d.normalise(pixel));
+            pixel.x += step;
+        }
+    }
+
     /// Triangulation round trip for points both devices see, with distortion.
     #[test]
     fn triangulate_round_trip(x in -120f64..120.0, y in -90f64..90.0, z in 350f64..900.0, k1 in -0.2f64..0.2) {
