@@ -429,14 +429,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     // a colour the slide never shows is a blurred transition between two stripes: unknown (0; no
     // pixel classifies as 0, black, since its brightest channel always passes)
     let shown: [u8; 8] = std::array::from_fn(|c| if used & (1 << c) != 0 { c as u8 } else { 0 });
-    let class = |p: [u8; 3]| -> u8 {
-        if unmix.is_some() {
-            return classify(linear(p), params.min_signal).map_or(0, |c| shown[c as usize]);
-        }
-        let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
-        let c = (p[0] as u16 >= t) as usize | ((p[1] as u16 >= t) as usize) << 1 | ((p[2] as u16 >= t) as usize) << 2;
-        shown[c]
-    };
+    // with a crosstalk to undo, from the linear values
+    let class_unmixed = |p: [u8; 3]| classify(linear(p), params.min_signal).map_or(0, |c| shown[c as usize]);
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
     let min_run = params.min_run_px.max(2);
     let key_mask = if 3 * n >= 64 { u64::MAX } else { (1u64 << (3 * n)) - 1 };
@@ -449,6 +443,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // each pixel's colour, then a bit per pixel where it differs from the one before (without a
         // branch per pixel: stripes change every few pixels), then the runs between those bits
         classes.clear();
+        // (the crosstalk's branch outside the loop)
         if unmix.is_none() {
             classes.extend(row.iter().map(|p| {
                 let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
@@ -458,7 +453,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
                 shown[c]
             }));
         } else {
-            classes.extend(row.iter().map(|p| class(*p)));
+            classes.extend(row.iter().map(|p| class_unmixed(*p)));
         }
         changes.clear();
         changes.extend((0..w.div_ceil(64)).map(|k| {
