@@ -62,12 +62,16 @@ impl Device {
         DVec2::new(self.fx * (d.x + self.skew * d.y) + self.cx, self.fy * d.y + self.cy)
     }
 
+    /// The normalised coordinates of a pixel with the lens's distortion still in them.
+    fn distorted_coordinates(&self, pixel: DVec2) -> DVec2 {
+        let y = (pixel.y - self.cy) / self.fy;
+        DVec2::new((pixel.x - self.cx) / self.fx - self.skew * y, y)
+    }
+
     /// Undistorted normalised coordinates of a pixel (the distortion inverted by fixed-point
     /// iteration, as OpenCV's `undistortPoints` does; converges for the distortions of real lenses).
     pub fn normalise(&self, pixel: DVec2) -> DVec2 {
-        let y = (pixel.y - self.cy) / self.fy;
-        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
-        let distorted = DVec2::new(x, y);
+        let distorted = self.distorted_coordinates(pixel);
         if self.distortion == [0.0; 5] {
             return distorted;
         }
@@ -86,9 +90,7 @@ impl Device {
     /// one or two steps then reach the fixed-point iteration's precision, where that iteration takes
     /// ten to forty); the fixed-point iteration where Newton's does not converge in eight steps.
     pub fn normalise_near(&self, pixel: DVec2, guess: DVec2) -> DVec2 {
-        let y = (pixel.y - self.cy) / self.fy;
-        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
-        let distorted = DVec2::new(x, y);
+        let distorted = self.distorted_coordinates(pixel);
         if self.distortion == [0.0; 5] {
             return distorted;
         }
@@ -114,20 +116,14 @@ impl Device {
     /// (a residual under 1e-12); `last` is updated. The fixed-point iteration where Newton's does not
     /// converge in eight steps.
     pub fn normalise_along(&self, pixel: DVec2, last: &mut Option<Undistorted>) -> DVec2 {
-        let y = (pixel.y - self.cy) / self.fy;
-        let x = (pixel.x - self.cx) / self.fx - self.skew * y;
-        let distorted = DVec2::new(x, y);
+        let distorted = self.distorted_coordinates(pixel);
         if self.distortion == [0.0; 5] {
             return distorted;
         }
         let (mut n, mut inverse) = match *last {
             Some(u) => {
                 let d = distorted - u.distorted;
-                (
-                    u.normalised
-                        + DVec2::new(u.inverse[0] * d.x + u.inverse[1] * d.y, u.inverse[2] * d.x + u.inverse[3] * d.y),
-                    u.inverse,
-                )
+                (u.normalised + times(u.inverse, d), u.inverse)
             }
             None => (distorted, [1.0, 0.0, 0.0, 1.0]),
         };
@@ -147,7 +143,7 @@ impl Device {
             }
             let inv_det = 1.0 / det;
             inverse = [d * inv_det, -b * inv_det, -c * inv_det, a * inv_det];
-            n -= DVec2::new(inverse[0] * error.x + inverse[1] * error.y, inverse[2] * error.x + inverse[3] * error.y);
+            n -= times(inverse, error);
         }
         *last = None;
         self.normalise(pixel)
@@ -174,6 +170,11 @@ impl Device {
         let n = self.normalise(pixel);
         DVec3::new(n.x, n.y, 1.0)
     }
+}
+
+/// A row-major 2×2 matrix times a vector.
+fn times(m: [f64; 4], v: DVec2) -> DVec2 {
+    DVec2::new(m[0] * v.x + m[1] * v.y, m[2] * v.x + m[3] * v.y)
 }
 
 /// A pixel undistorted by [`Device::normalise_along`], kept to start the next one along the line:
