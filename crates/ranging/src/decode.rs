@@ -226,6 +226,8 @@ struct EdgePlanes<'a> {
     planes: Vec<(DVec3, f64)>,
     /// The camera has no distortion: a pixel's ray in closed form.
     pinhole_camera: bool,
+    /// `(1 / fx, 1 / fy)` of the camera.
+    inverse_focal: (f64, f64),
 }
 
 impl<'a> EdgePlanes<'a> {
@@ -236,7 +238,8 @@ impl<'a> EdgePlanes<'a> {
             Vec::new()
         };
         let pinhole_camera = rig.camera.distortion == [0.0; 5];
-        EdgePlanes { rig, z_range, planes, pinhole_camera }
+        let inverse_focal = (1.0 / rig.camera.fx, 1.0 / rig.camera.fy);
+        EdgePlanes { rig, z_range, planes, pinhole_camera, inverse_focal }
     }
 
     /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without
@@ -256,6 +259,22 @@ impl<'a> EdgePlanes<'a> {
         i: usize,
         near: &mut Option<Undistorted>,
     ) -> Option<f64> {
+        let m = &self.rig.projector_from_camera;
+        // the projector's z of a camera point: this row of the transform
+        let to_projector_z = DVec3::new(m.matrix3.x_axis.z, m.matrix3.y_axis.z, m.matrix3.z_axis.z);
+        if self.pinhole_camera
+            && let Some(&(normal, d)) = self.planes.get(i)
+        {
+            // `normal · ray` and `to_projector_z · ray` are affine in `along` along a line: no
+            // division for the ray
+            let denominator = self.along_form(normal, lines, across, along);
+            if denominator.abs() <= 1e-12 {
+                return None;
+            }
+            let z = d / denominator;
+            let in_front = z * self.along_form(to_projector_z, lines, across, along) + m.translation.z > 1e-9;
+            return (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z);
+        }
         let camera = &self.rig.camera;
         let ray = if self.pinhole_camera {
             // (pixel.x − cx) / fx − skew · ny and ny = (pixel.y − cy) / fy, one of them the line's
@@ -281,14 +300,25 @@ impl<'a> EdgePlanes<'a> {
             return None;
         }
         let z = d / denominator;
-        let point = ray * z;
-        let m = &self.rig.projector_from_camera;
-        let in_front = m.matrix3.x_axis.z * point.x
-            + m.matrix3.y_axis.z * point.y
-            + m.matrix3.z_axis.z * point.z
-            + m.translation.z
-            > 1e-9;
+        let in_front = to_projector_z.dot(ray * z) + m.translation.z > 1e-9;
         (z >= self.z_range.0 && z <= self.z_range.1 && in_front).then_some(z)
+    }
+
+    /// `v · (x, y, 1)` for the undistorted ray `(x, y, 1)` of the pixel at `along` on a line whose
+    /// [`EdgePlanes::line_term`] is `across` (camera without distortion), as `α · along + β`: with
+    /// the reciprocals of the focal lengths, no division.
+    #[inline(always)]
+    fn along_form(&self, v: DVec3, lines: Lines, across: f64, along: f64) -> f64 {
+        let camera = &self.rig.camera;
+        if lines.transposed {
+            // x = across − skew · y, y = (along − cy) / fy
+            let a = (v.y - v.x * camera.skew) * self.inverse_focal.1;
+            a * along + (v.x * across + v.z - a * camera.cy)
+        } else {
+            // x = (along − cx) / fx − skew · y, y = across
+            let a = v.x * self.inverse_focal.0;
+            a * along + ((v.y - v.x * camera.skew) * across + v.z - a * camera.cx)
+        }
     }
 
     /// The part of a pixel's normalised coordinates that a whole line shares (camera without
@@ -459,11 +489,21 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         changes.extend((0..w.div_ceil(64)).map(|k| {
             let (lo, hi) = (64 * k, (64 * k + 64).min(w));
             let from = lo.max(1);
+            // a byte per pixel (a loop the compiler vectorises), then eight bytes of 0 or 1 packed
+            // into eight bits by one multiplication (byte i lands on bit 56 + i, no carries)
+            let mut differs = [0u8; 64];
             let (now, before) = (&classes[from..hi], &classes[from - 1..hi - 1]);
-            let shift = from - lo;
-            now.iter().zip(before).enumerate().fold(0u64, |bits, (j, (a, b))| bits | ((a != b) as u64) << (j + shift))
+            for ((d, a), b) in differs[from - lo..hi - lo].iter_mut().zip(now).zip(before) {
+                *d = (a != b) as u8;
+            }
+            differs.chunks_exact(8).enumerate().fold(0u64, |bits, (g, bytes)| {
+                let x = u64::from_le_bytes(bytes.try_into().unwrap_or([0; 8]));
+                bits | (x.wrapping_mul(0x0102_0408_1020_4080) >> 56) << (8 * g)
+            })
         }));
-        let mut runs: Vec<Run> = Vec::new();
+        // (at most a run per change and one more: allocated once)
+        let mut runs: Vec<Run> =
+            Vec::with_capacity(changes.iter().map(|word| word.count_ones() as usize).sum::<usize>() + 1);
         let mut start = 0;
         let mut close = |end: usize, start: usize| {
             let color = classes[start];
@@ -722,10 +762,10 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             let (a, b) = (round_up_half(xa) + 1, round_up_half(xb));
             let b = b.min(w).max(a);
             let (depth, confidence) = (&mut depth_row[a..b], &mut confidence_row[a..b]);
+            let slope = (zb - za) / (xb - xa);
             for (k, (z, c)) in depth.iter_mut().zip(confidence.iter_mut()).enumerate() {
-                let t = ((a + k) as i64 as f64 - xa) / (xb - xa);
                 let empty = *c == 0.0;
-                *z = if empty { (za + (zb - za) * t) as f32 } else { *z };
+                *z = if empty { (za + slope * ((a + k) as i64 as f64 - xa)) as f32 } else { *z };
                 *c = if empty { 0.5 } else { *c };
             }
         }
