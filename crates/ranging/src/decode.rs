@@ -453,12 +453,12 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     };
     // without a crosstalk to undo, a pixel's class follows from its bytes alone: the brightest byte
     // and a threshold per brightest byte (the same decision as `classify` on the linear values)
-    let thresholds = byte_thresholds(&table, params.min_signal);
-    // (a threshold of 256 for a dark brightest byte: no channel passes, class 0, unknown)
-    let thresholds: [u16; 256] = std::array::from_fn(|m| if thresholds[m].1 { thresholds[m].0 as u16 } else { 256 });
+    let thresholds = class_thresholds(&table, params.min_signal);
     // a colour the slide never shows is a blurred transition between two stripes: unknown (0; no
     // pixel classifies as 0, black, since its brightest channel always passes)
-    let shown: [u8; 8] = std::array::from_fn(|c| if used & (1 << c) != 0 { c as u8 } else { 0 });
+    let shown = shown_classes(used);
+    // the same thresholds as one ratio, where one reproduces them (a power-law gamma)
+    let ratio = threshold_ratio(&thresholds);
     // with a crosstalk to undo, from the linear values
     let class_unmixed = |p: [u8; 3]| classify(linear(p), params.min_signal).map_or(0, |c| shown[c as usize]);
     let mut out = Decoded { depth: vec![0.0; w * h], confidence: vec![0.0; w * h], stripe: vec![-1; w * h] };
@@ -474,14 +474,10 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
         // branch per pixel: stripes change every few pixels), then the runs between those bits
         classes.clear();
         // (the crosstalk's branch outside the loop)
-        if unmix.is_none() {
-            classes.extend(row.iter().map(|p| {
-                let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
-                let c = (p[0] as u16 >= t) as usize
-                    | ((p[1] as u16 >= t) as usize) << 1
-                    | ((p[2] as u16 >= t) as usize) << 2;
-                shown[c]
-            }));
+        if let (None, Some((ratio, dark))) = (unmix, ratio) {
+            classes_by_ratio(row, ratio, dark, used as u8, classes);
+        } else if unmix.is_none() {
+            classes_by_table(row, &thresholds, &shown, classes);
         } else {
             classes.extend(row.iter().map(|p| class_unmixed(*p)));
         }
@@ -792,6 +788,77 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     out
 }
 
+/// [`byte_thresholds`] as the classification reads them: a threshold of 256 for a dark brightest
+/// byte (no channel passes, class 0, unknown).
+fn class_thresholds(table: &[f64; 256], min_signal: f64) -> [u16; 256] {
+    let thresholds = byte_thresholds(table, min_signal);
+    std::array::from_fn(|m| if thresholds[m].1 { thresholds[m].0 as u16 } else { 256 })
+}
+
+/// Per class, itself where the slide shows that colour (`used`, a bit per colour), else 0 (unknown).
+fn shown_classes(used: u16) -> [u8; 8] {
+    std::array::from_fn(|c| if used & (1 << c) != 0 { c as u8 } else { 0 })
+}
+
+/// Each pixel's colour class from its bytes: each channel against its brightest byte's threshold
+/// ([`class_thresholds`]), the colours the slide never shows unknown (0).
+fn classes_by_table(row: &[[u8; 3]], thresholds: &[u16; 256], shown: &[u8; 8], classes: &mut Vec<u8>) {
+    classes.extend(row.iter().map(|p| {
+        let t = thresholds[p[0].max(p[1]).max(p[2]) as usize];
+        let c = (p[0] as u16 >= t) as usize | ((p[1] as u16 >= t) as usize) << 1 | ((p[2] as u16 >= t) as usize) << 2;
+        shown[c]
+    }));
+}
+
+/// The thresholds of [`byte_thresholds`] (256: a dark brightest byte) as one ratio and a darkness
+/// limit, where they are that: channel byte `v` of a pixel whose brightest byte is `m` passes when
+/// `v · 2²⁴ > ratio · m`, and the pixel is lit when `m ≥ dark` — for every byte exactly what the
+/// table says (checked here), or `None`.
+fn threshold_ratio(thresholds: &[u16; 256]) -> Option<(u32, u32)> {
+    let dark = thresholds.iter().position(|t| *t < 256)?;
+    if thresholds[dark..].iter().any(|t| *t >= 256) {
+        return None;
+    }
+    // the least passing byte of the ratio's test, ⌊ratio · m / 2²⁴⌋ + 1, is t(m) for ratio in
+    // [⌈(t − 1) · 2²⁴ / m⌉, ⌈t · 2²⁴ / m⌉ − 1]: the intersection over the lit bytes
+    let (mut lo, mut hi) = (0u64, u64::MAX);
+    for (m, t) in thresholds.iter().enumerate().skip(dark.max(1)) {
+        let (m, t) = (m as u64, *t as u64);
+        if t == 0 || t > m {
+            return None;
+        }
+        lo = lo.max(((t - 1) << 24).div_ceil(m));
+        hi = hi.min((t << 24).div_ceil(m) - 1);
+    }
+    // (a lit black, m = 0, passes every channel: not this form)
+    (lo <= hi && dark >= 1 && lo < 1 << 24).then_some((lo as u32, dark as u32))
+}
+
+/// Each pixel's colour class as [`threshold_ratio`] decides it: arithmetic the compiler vectorises
+/// (through [`pulp`], with the widest vectors the CPU has), no table; the colours the slide never
+/// shows (`used`, a bit per colour) unknown (0).
+fn classes_by_ratio(row: &[[u8; 3]], ratio: u32, dark: u32, used: u8, classes: &mut Vec<u8>) {
+    struct Op<'a>(&'a [[u8; 3]], u32, u32, u8, &'a mut Vec<u8>);
+    impl pulp::WithSimd for Op<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let Op(row, ratio, dark, used, classes) = self;
+            classes.resize(row.len(), 0);
+            for (class, p) in classes.iter_mut().zip(row) {
+                let [r, g, b] = p.map(u32::from);
+                let m = r.max(g).max(b);
+                let limit = ratio * m;
+                let c =
+                    ((r << 24) > limit) as u32 | (((g << 24) > limit) as u32) << 1 | (((b << 24) > limit) as u32) << 2;
+                let c = if m >= dark { c } else { 0 };
+                *class = (c * ((used as u32 >> c) & 1)) as u8;
+            }
+        }
+    }
+    pulp::Arch::new().dispatch(Op(row, ratio, dark, used, classes))
+}
+
 /// Step 6 of the module documentation: pixels left without depth between decoded ones along the
 /// stripes (across the lines: a line whose colour runs were misread, a run with no edge of its own)
 /// — at most `max_gap` of them between two decoded pixels at most `max_step` mm apart in depth —
@@ -970,6 +1037,19 @@ fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64, para
 /// The pixels of `z_row` [`remove_row_streaks`] clears, given the rows two and one above and one and
 /// two below (zeros beyond the image), into `cleared`.
 fn streaks_of_row(z_row: &[f32], rows: [&[f32]; 4], max_step: f64, cleared: &mut Vec<usize>) {
+    struct Op<'a>(&'a [f32], [&'a [f32]; 4], f64, &'a mut Vec<usize>);
+    impl pulp::WithSimd for Op<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            streaks_of_row_inline(self.0, self.1, self.2, self.3)
+        }
+    }
+    pulp::Arch::new().dispatch(Op(z_row, rows, max_step, cleared))
+}
+
+#[inline(always)]
+fn streaks_of_row_inline(z_row: &[f32], rows: [&[f32]; 4], max_step: f64, cleared: &mut Vec<usize>) {
     cleared.clear();
     let n = z_row.len();
     let rows = rows.map(|r| &r[..n]);
@@ -1245,6 +1325,38 @@ mod tests {
                 let max = table[m];
                 let full = (0..256).find(|&v| table[v] / max > 0.5).unwrap_or(256);
                 assert_eq!((*t, *lit), (full.min(255) as u8, max >= 0.04 && full < 256), "gamma {gamma}, byte {m}");
+            }
+        }
+    }
+
+    #[test]
+    fn classes_by_ratio_are_the_tables_classes() {
+        for gamma in [0.5, 1.0, 1.8, 2.2, 2.4, 3.0] {
+            for min_signal in [0.0, 0.01, 0.06, 0.3] {
+                let table: [f64; 256] = std::array::from_fn(|v| (v as f64 / 255.0).powf(gamma));
+                let thresholds = class_thresholds(&table, min_signal);
+                let Some((ratio, dark)) = threshold_ratio(&thresholds) else {
+                    // a power law with a dark limit above black always has one
+                    assert!(min_signal <= 0.0, "gamma {gamma}, min_signal {min_signal}: no ratio");
+                    continue;
+                };
+                // every (channel byte, brightest byte) pair in every channel decides a class bit
+                let row: Vec<[u8; 3]> = (0..=255u8)
+                    .flat_map(|m| (0..=m).flat_map(move |v| [[v, m, 0], [0, v, m], [m, 0, v], [v, v, m]]))
+                    .collect();
+                for used in [0b1111_1110u16, 0b0111_1110, 0b1010_1010] {
+                    let shown = shown_classes(used);
+                    let (mut by_table, mut by_ratio) = (Vec::new(), Vec::new());
+                    classes_by_table(&row, &thresholds, &shown, &mut by_table);
+                    classes_by_ratio(&row, ratio, dark, used as u8, &mut by_ratio);
+                    let first = by_table.iter().zip(&by_ratio).position(|(a, b)| a != b);
+                    assert_eq!(
+                        first,
+                        None,
+                        "gamma {gamma}, min_signal {min_signal}: pixel {:?}",
+                        first.map(|i| row[i])
+                    );
+                }
             }
         }
     }
