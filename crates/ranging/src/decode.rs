@@ -467,7 +467,7 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
     let centre = |i: usize| rig.pattern.edge(i) + 0.5 * rig.pattern.stripe_width_px as f64;
     let edges = EdgePlanes::new(rig, params.z_range);
     // each row's colour runs and their stripe identities (rows apart)
-    let runs_of_row = |y: usize, scratch: &mut RowScratch| -> Vec<Run> {
+    let runs_of_row = |y: usize, scratch: &mut RowScratch, runs: &mut Vec<Run>| {
         let RowScratch { classes, changes, starts, .. } = scratch;
         let row = &rgb[y * w..(y + 1) * w];
         // each pixel's colour, then a bit per pixel where it differs from the one before (without a
@@ -498,8 +498,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             })
         }));
         // (at most a run per change and one more: allocated once)
-        let mut runs: Vec<Run> =
-            Vec::with_capacity(changes.iter().map(|word| word.count_ones() as usize).sum::<usize>() + 1);
+        runs.clear();
+        runs.reserve(changes.iter().map(|word| word.count_ones() as usize).sum::<usize>() + 1);
         let mut start = 0;
         let mut close = |end: usize, start: usize| {
             let color = classes[start];
@@ -520,8 +520,8 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             close(w, start);
         }
         if params.identity == Identity::MultiPassDp {
-            multi_pass_dp(&codes, &mut runs);
-            return runs;
+            multi_pass_dp(&codes, runs);
+            return;
         }
         // votes: run k at position j of a window starting at stripe i is stripe i + j
         // the first stripe of the window of runs starting at each run, u32::MAX for none; a window
@@ -561,14 +561,22 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
             run.index = votes.best();
         }
-        identify_short_groups(rig, &edges, lines, &codes, &mut runs, y, centre, params);
+        identify_short_groups(rig, &edges, lines, &codes, runs, y, centre, params);
+    };
+    // every row's runs first where identities go from row to row; else each row's runs are read
+    // just before its depths (below), with its pixels still in cache
+    let runs_of = |scratch: &mut RowScratch, y: usize| {
+        let mut runs = Vec::new();
+        runs_of_row(y, scratch, &mut runs);
         runs
     };
-    let mut rows: Vec<Vec<Run>> = if params.parallel {
-        (0..h).into_par_iter().map_init(RowScratch::default, |scratch, y| runs_of_row(y, scratch)).collect()
-    } else {
-        let mut scratch = RowScratch::default();
-        (0..h).map(|y| runs_of_row(y, &mut scratch)).collect()
+    let mut rows: Vec<Vec<Run>> = match (params.propagate_identities, params.parallel) {
+        (false, _) => Vec::new(),
+        (true, true) => (0..h).into_par_iter().map_init(RowScratch::default, runs_of).collect(),
+        (true, false) => {
+            let mut scratch = RowScratch::default();
+            (0..h).map(|y| runs_of(&mut scratch, y)).collect()
+        }
     };
     // stripes run along columns: a run still unknown takes the index of the run of its colour that
     // overlaps it in the row above, or below (down, then up), when asked
@@ -603,12 +611,11 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
         }
     }
-    let edge_planes = edges;
+    let edge_planes = &edges;
     // each row's edges triangulated, the depths between and beyond them (rows apart)
-    let depth_of_row = |y: usize, out: (&mut [f32], &mut [f32], &mut [i32]), scratch: &mut RowScratch| {
+    let depth_of_row = |y: usize, runs: &[Run], out: (&mut [f32], &mut [f32], &mut [i32]), scratch: &mut RowScratch| {
         let (depth_row, confidence_row, stripe_row) = out;
         let RowScratch { edges, lin, gradient, pair_edges, .. } = scratch;
-        let runs = &rows[y];
         let row = &rgb[y * w..(y + 1) * w];
         for r in runs {
             if let Some(i) = r.index {
@@ -766,6 +773,15 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             }
         }
     };
+    // a row's runs (read now, or read above) and its depths
+    let row_of = |y: usize, out: (&mut [f32], &mut [f32], &mut [i32]), (scratch, runs): &mut (RowScratch, Vec<Run>)| {
+        if rows.is_empty() {
+            runs_of_row(y, scratch, runs);
+            depth_of_row(y, runs, out, scratch);
+        } else {
+            depth_of_row(y, &rows[y], out, scratch);
+        }
+    };
     if params.parallel {
         let Decoded { depth, confidence, stripe } = &mut out;
         depth
@@ -773,13 +789,13 @@ fn decode_lines(rig: &Rig, rgb: &[[u8; 3]], lines: Lines, params: &DecodeParams)
             .zip(confidence.par_chunks_mut(w))
             .zip(stripe.par_chunks_mut(w))
             .enumerate()
-            .for_each_init(RowScratch::default, |scratch, (y, ((d, c), s))| depth_of_row(y, (d, c, s), scratch));
+            .for_each_init(Default::default, |scratch, (y, ((d, c), s))| row_of(y, (d, c, s), scratch));
     } else {
-        let mut scratch = RowScratch::default();
+        let mut scratch = Default::default();
         let Decoded { depth, confidence, stripe } = &mut out;
         for (y, ((d, c), s)) in depth.chunks_mut(w).zip(confidence.chunks_mut(w)).zip(stripe.chunks_mut(w)).enumerate()
         {
-            depth_of_row(y, (d, c, s), &mut scratch);
+            row_of(y, (d, c, s), &mut scratch);
         }
     }
     remove_row_streaks(&mut out, w, h, params.max_step_mm, params.parallel);
