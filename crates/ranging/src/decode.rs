@@ -882,6 +882,21 @@ fn classes_by_ratio(row: &[[u8; 3]], ratio: u32, dark: u32, used: u8, classes: &
 /// row of each column kept; the fill writes only rows already passed, so what it reads is the decoded
 /// map.
 fn fill_along_stripes(out: &mut Decoded, w: usize, h: usize, max_gap: usize, max_step: f64) {
+    // (compiled again for the widest vectors the CPU has)
+    struct Op<'a>(&'a mut Decoded, usize, usize, usize, f64);
+    impl pulp::WithSimd for Op<'_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let Op(out, w, h, max_gap, max_step) = self;
+            fill_along_stripes_inline(out, w, h, max_gap, max_step)
+        }
+    }
+    pulp::Arch::new().dispatch(Op(out, w, h, max_gap, max_step))
+}
+
+#[inline(always)]
+fn fill_along_stripes_inline(out: &mut Decoded, w: usize, h: usize, max_gap: usize, max_step: f64) {
     if max_gap == 0 || w == 0 || h >= u32::MAX as usize {
         return;
     }
