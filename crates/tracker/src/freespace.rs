@@ -2,17 +2,17 @@
 //! it. A model that projects there contradicts the measurement — this is the model→data direction that
 //! the data→model terms (samples, silhouettes) lack: they say where the hand is, not where it is not.
 //!
-//! Per frame, in a window around the hand, every free pixel gets its nearest occupied pixel (anything
-//! standing above the plane, or without a measurement — unknown is not evidence of free space), exactly
-//! in the Euclidean distance: the separable transform of Felzenszwalb and Huttenlocher (the nearest
-//! occupied pixel down each column, then the lower envelope of parabolas along each row), with the
-//! nearest pixel kept alongside its distance.
+//! Per frame, in a window around the hand, a free pixel is paired with its nearest occupied pixel
+//! (anything standing above the plane, or without a measurement — unknown is not evidence of free
+//! space), exactly in the Euclidean distance: the first pass of the separable transform of Felzenszwalb
+//! and Huttenlocher (the nearest occupied pixel down each column) for the whole window, and the
+//! second (the least over the columns along the row) only for the pixels asked about, outwards from
+//! the pixel's column until no farther column can be nearer: the model's outline asks about a few
+//! hundred pixels near the hand, where the whole row's lower envelope of parabolas cost more.
 
 use glam::DVec2;
 use mlfm_features::SurfacePlane;
 use mlfm_kinematics::PinholeCamera;
-
-const NONE: u32 = u32::MAX;
 
 /// No occupied pixel in a column.
 const NO_ROW: i32 = -1;
@@ -24,13 +24,9 @@ pub struct FreeSpace {
     y0: usize,
     w: usize,
     h: usize,
-    /// Per window pixel: index (in the window) of its nearest occupied pixel, itself when occupied.
-    nearest: Vec<u32>,
-    /// Scratch: per window pixel, the row of the nearest occupied pixel in its column ([`NO_ROW`]: none).
+    /// Per window pixel, the row of the nearest occupied pixel in its column ([`NO_ROW`]: none; in
+    /// no column once any column has one).
     column_nearest: Vec<i32>,
-    /// Scratch of a row's lower envelope: its parabolas' columns and where each starts to be lowest.
-    hull: Vec<usize>,
-    bounds: Vec<(i64, i64)>,
     valid: bool,
 }
 
@@ -60,17 +56,7 @@ impl FreeSpace {
             return;
         }
         let (w, h) = (x1 - x0 + 1, y1 - y0 + 1);
-        *self = FreeSpace {
-            x0,
-            y0,
-            w,
-            h,
-            nearest: std::mem::take(&mut self.nearest),
-            column_nearest: std::mem::take(&mut self.column_nearest),
-            hull: std::mem::take(&mut self.hull),
-            bounds: std::mem::take(&mut self.bounds),
-            valid: true,
-        };
+        *self = FreeSpace { x0, y0, w, h, column_nearest: std::mem::take(&mut self.column_nearest), valid: true };
         // occupancy per pixel: z = 0, or the point z·ray above the plane by more than the margin, i.e.
         // z·(n·ray) > offset + margin with n·ray = n_x·ray_x + n_y·ray_y + n_z split into a column and a
         // row term
@@ -115,60 +101,6 @@ impl FreeSpace {
                 }
             }
         }
-        // pass 2, along each row: the lower envelope of the parabolas (x − q)² + (row_q − y)² over the
-        // columns q that have an occupied pixel (Felzenszwalb & Huttenlocher, "Distance transforms of
-        // sampled functions", 2012), each pixel taking the parabola lowest at its column
-        self.nearest.clear();
-        self.nearest.resize(n, NONE);
-        // the envelope of one row: its parabolas' columns and their bounds, a stack of `top` entries
-        self.hull.resize(w, 0);
-        self.bounds.resize(w, (0, 0));
-        let (hull, bounds) = (&mut self.hull[..w], &mut self.bounds[..w]);
-        for y in 0..h {
-            let rows = &self.column_nearest[y * w..][..w];
-            // parabola q is (x − q)² + g(q) = x² − 2qx + f(q) with f(q) = q² + g(q); it lies below
-            // parabola p < q from x > (f(q) − f(p)) / 2(q − p), kept as that fraction (exact integers)
-            let f = |q: usize| {
-                let d = i64::from(rows[q] - y as i32);
-                (q * q) as i64 + d * d
-            };
-            let mut top = 0;
-            for (q, row) in rows.iter().enumerate() {
-                if *row == NO_ROW {
-                    continue;
-                }
-                let fq = f(q);
-                let mut bound = (-1, 0);
-                while top > 0 {
-                    let p = hull[top - 1];
-                    let s = (fq - f(p), 2 * (q - p) as i64);
-                    // s at or before where p itself starts to be lowest: p is never lowest
-                    let b = bounds[top - 1];
-                    if b.1 != 0 && s.0 * b.1 <= b.0 * s.1 {
-                        top -= 1;
-                    } else {
-                        bound = s;
-                        break;
-                    }
-                }
-                hull[top] = q;
-                bounds[top] = bound;
-                top += 1;
-            }
-            if top == 0 {
-                continue;
-            }
-            let out = &mut self.nearest[y * w..][..w];
-            let mut k = 0;
-            for (x, o) in out.iter_mut().enumerate() {
-                // the next parabola is lowest from its bound on: x > num / den
-                while k + 1 < top && bounds[k + 1].0 < x as i64 * bounds[k + 1].1 {
-                    k += 1;
-                }
-                let q = hull[k];
-                *o = rows[q] as u32 * w as u32 + q as u32;
-            }
-        }
     }
 
     /// For an image point on free space, the nearest occupied pixel; `None` when the point is on
@@ -180,12 +112,38 @@ impl FreeSpace {
         }
         let x = (round(p.x) - self.x0 as f64).clamp(0.0, (self.w - 1) as f64) as usize;
         let y = (round(p.y) - self.y0 as f64).clamp(0.0, (self.h - 1) as f64) as usize;
-        let i = y * self.w + x;
-        let n = self.nearest[i];
-        if n == NONE || n as usize == i {
+        // along the row, outwards from the point's column: each column's nearest occupied row is
+        // known, and a column farther than the best distance so far cannot beat it; among equally
+        // near pixels the one of the least column (as the lower envelope of Felzenszwalb and
+        // Huttenlocher's transform takes it)
+        let rows = &self.column_nearest[y * self.w..][..self.w];
+        if rows[x] == y as i32 {
             return None;
         }
-        Some(DVec2::new((self.x0 + n as usize % self.w) as f64, (self.y0 + n as usize / self.w) as f64))
+        let (xi, yi, w) = (x as i64, y as i64, self.w as i64);
+        let mut best: Option<(i64, i64)> = None;
+        let consider = |q: i64, best: &mut Option<(i64, i64)>| {
+            let r = rows[q as usize];
+            if r != NO_ROW {
+                let d2 = (q - xi) * (q - xi) + (i64::from(r) - yi) * (i64::from(r) - yi);
+                if best.is_none_or(|(b, bq)| d2 < b || (d2 == b && q < bq)) {
+                    *best = Some((d2, q));
+                }
+            }
+        };
+        for d in 0..w {
+            if best.is_some_and(|(b, _)| d * d > b) || (xi - d < 0 && xi + d >= w) {
+                break;
+            }
+            if xi - d >= 0 {
+                consider(xi - d, &mut best);
+            }
+            if d > 0 && xi + d < w {
+                consider(xi + d, &mut best);
+            }
+        }
+        let (_, q) = best?;
+        Some(DVec2::new((self.x0 + q as usize) as f64, (self.y0 + rows[q as usize] as usize) as f64))
     }
 }
 
@@ -283,6 +241,12 @@ mod tests {
                     proptest::prop_assert!(depth[q.y as usize * w + q.x as usize] != 600);
                     let d = q.distance(DVec2::new(x as f64, y as f64));
                     proptest::prop_assert!((d - best).abs() < 1e-9, "({}, {}): {} vs {}", x, y, d, best);
+                    // among equally near ones, the least column, then the least row
+                    let first = occupied
+                        .iter()
+                        .min_by_key(|(u, v)| ((*u as i64 - x as i64).pow(2) + (*v as i64 - y as i64).pow(2), *u, *v))
+                        .map(|(u, v)| DVec2::new(*u as f64, *v as f64));
+                    proptest::prop_assert_eq!(Some(q), first, "({}, {})", x, y);
                 }
             }
         }
