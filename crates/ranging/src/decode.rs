@@ -243,7 +243,8 @@ impl<'a> EdgePlanes<'a> {
     }
 
     /// The depth of camera pixel `pixel` on edge `i`'s plane: in closed form for a camera without
-    /// distortion (the same arithmetic as [`crate::Device::ray`] and [`Rig::on_plane`]); with
+    /// distortion (what [`crate::Device::ray`] and [`Rig::on_plane`] compute, with the plane's and
+    /// the projector's products affine along the line: [`EdgePlanes::along_form`]); with
     /// distortion, the ray undistorted by Newton's method started from `near` (the last edge's
     /// along the line, [`crate::Device::normalise_along`], updated here).
     ///
