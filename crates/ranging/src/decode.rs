@@ -408,7 +408,7 @@ fn transpose<T: Copy + Default>(src: &[T], w: usize, h: usize) -> Vec<T> {
 
 /// Decodes an 8-bit RGB capture (`rgb`, the rig camera's size) to z-depth. Vertical stripes are read
 /// along image rows, horizontal ones along columns (a vertical baseline); the rig's colour crosstalk
-/// ([`Rig::color_crosstalk`], from [`calibrate_crosstalk`]), when it has one, is undone first.
+/// ([`Rig::color_crosstalk`], from [`crate::calibrate_crosstalk`]), when it has one, is undone first.
 pub fn decode(rig: &Rig, rgb: &[[u8; 3]], params: &DecodeParams) -> Result<Decoded, String> {
     let (w, h) = (rig.camera.width, rig.camera.height);
     if rgb.len() != w * h {
@@ -943,7 +943,7 @@ fn fill_along_stripes_inline(out: &mut Decoded, w: usize, h: usize, max_gap: usi
     }
 }
 
-/// Confidence of a depth interpolated along the stripes ([`fill_along_stripes`]).
+/// Confidence of a depth interpolated along the stripes (step 6 of the module documentation, [`DecodeParams::fill_along_stripes`]).
 pub const FILLED_CONFIDENCE: f32 = 0.3;
 
 /// [`Identity::MultiPassDp`]: stripe identities of a row's runs by ordered alignment to the pattern.
