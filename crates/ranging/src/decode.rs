@@ -943,7 +943,8 @@ fn fill_along_stripes_inline(out: &mut Decoded, w: usize, h: usize, max_gap: usi
     }
 }
 
-/// Confidence of a depth interpolated along the stripes (step 6 of the module documentation, [`DecodeParams::fill_along_stripes`]).
+/// Confidence of a depth interpolated along the stripes (step 6 of the module documentation,
+/// [`DecodeParams::fill_along_stripes`]).
 pub const FILLED_CONFIDENCE: f32 = 0.3;
 
 /// [`Identity::MultiPassDp`]: stripe identities of a row's runs by ordered alignment to the pattern.
