@@ -112,18 +112,34 @@ impl Device {
 
     /// [`Device::normalise_near`] along a line of pixels: Newton's method started from the last
     /// pixel's result moved by the inverse Jacobian it ended with (the first Newton step, without
-    /// evaluating the distortion there again), which leaves one or two steps to the same precision
-    /// (a residual under 1e-12); `last` is updated. The fixed-point iteration where Newton's does not
-    /// converge in eight steps.
+    /// evaluating the distortion there again), that inverse taken as changing along the line as it
+    /// did from the pixel before (its mean over the step: a second-order start), which leaves one
+    /// step to the same precision (a residual under 1e-12) for almost every pixel; `last` is
+    /// updated. The fixed-point iteration where Newton's does not converge in eight steps.
     pub fn normalise_along(&self, pixel: DVec2, last: &mut Option<Undistorted>) -> DVec2 {
         let distorted = self.distorted_coordinates(pixel);
         if self.distortion == [0.0; 5] {
             return distorted;
         }
-        let (mut n, mut inverse) = match *last {
+        let before = *last;
+        let (mut n, mut inverse) = match before {
             Some(u) => {
                 let d = distorted - u.distorted;
-                (u.normalised + times(u.inverse, d), u.inverse)
+                // the inverse Jacobian taken as changing linearly along the line, as it did from
+                // the pixel before that one: its mean over the step (a second-order start, which
+                // leaves one Newton step where the first-order one left two)
+                let mean = match u.change {
+                    Some((step, change)) => {
+                        let ratio = 0.5 * d.dot(step) / step.length_squared();
+                        if ratio.is_finite() && ratio.abs() <= 2.0 {
+                            std::array::from_fn(|k| u.inverse[k] + ratio * change[k])
+                        } else {
+                            u.inverse
+                        }
+                    }
+                    None => u.inverse,
+                };
+                (u.normalised + times(mean, d), u.inverse)
             }
             None => (distorted, [1.0, 0.0, 0.0, 1.0]),
         };
@@ -133,7 +149,9 @@ impl Device {
             }
             let error = self.distort(n) - distorted;
             if error.length_squared() < 1e-24 {
-                *last = Some(Undistorted { distorted, normalised: n, inverse });
+                let change =
+                    before.map(|u| (distorted - u.distorted, std::array::from_fn(|k| inverse[k] - u.inverse[k])));
+                *last = Some(Undistorted { distorted, normalised: n, inverse, change });
                 return n;
             }
             let [a, b, c, d] = self.distortion_jacobian(n);
@@ -185,4 +203,7 @@ pub struct Undistorted {
     distorted: DVec2,
     normalised: DVec2,
     inverse: [f64; 4],
+    /// The step in distorted coordinates from the pixel before, and the change of the inverse
+    /// Jacobian over it.
+    change: Option<(DVec2, [f64; 4])>,
 }
