@@ -90,24 +90,11 @@ impl Device {
     /// one or two steps then reach the fixed-point iteration's precision, where that iteration takes
     /// ten to forty); the fixed-point iteration where Newton's does not converge in eight steps.
     pub fn normalise_near(&self, pixel: DVec2, guess: DVec2) -> DVec2 {
+        // a line of one pixel whose last result is the guess
         let distorted = self.distorted_coordinates(pixel);
-        if self.distortion == [0.0; 5] {
-            return distorted;
-        }
-        let mut n = if guess.is_finite() { guess } else { distorted };
-        for _ in 0..8 {
-            let error = self.distort(n) - distorted;
-            if error.length_squared() < 1e-24 {
-                return n;
-            }
-            let [a, b, c, d] = self.distortion_jacobian(n);
-            let det = a * d - b * c;
-            if !det.is_finite() || det.abs() < 1e-12 {
-                break;
-            }
-            n -= DVec2::new(d * error.x - b * error.y, a * error.y - c * error.x) / det;
-        }
-        self.normalise(pixel)
+        let normalised = if guess.is_finite() { guess } else { distorted };
+        let mut last = Some(Undistorted { distorted, normalised, inverse: [1.0, 0.0, 0.0, 1.0], change: None });
+        self.normalise_along(pixel, &mut last)
     }
 
     /// [`Device::normalise_near`] along a line of pixels: Newton's method started from the last
