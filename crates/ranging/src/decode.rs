@@ -1070,6 +1070,8 @@ fn remove_row_streaks(out: &mut Decoded, w: usize, h: usize, max_step: f64, para
 /// The pixels of `z_row` [`remove_row_streaks`] clears, given the rows two and one above and one and
 /// two below (zeros beyond the image), into `cleared`.
 fn streaks_of_row(z_row: &[f32], rows: [&[f32]; 4], max_step: f64, cleared: &mut Vec<usize>) {
+    // (a struct per kernel, not one generic wrapper taking a closure: a closure stays a function of
+    // its own, compiled without AVX2 — tried: the streak check and the fill lost their vectors)
     struct Op<'a>(&'a [f32], [&'a [f32]; 4], f64, &'a mut Vec<usize>);
     impl pulp::WithSimd for Op<'_> {
         type Output = ();
